@@ -1,0 +1,63 @@
+"""The ``lmpgran`` command line: a thin layer over the Python API.
+
+Each command group lives in ``lmpgran/commands/<group>.py`` and exposes
+``register(subparsers)``; the parser it adds sets ``func(args) -> int``.
+User mistakes (:class:`~lmpgran.errors.InputError`) print one line and exit with status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import InputError, SimulationError
+
+# Order here is the order in `lmpgran --help`.
+COMMAND_MODULES = ["info", "simulate", "analyze", "models", "study"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump), like every other lmpgran error."""
+
+    def error(self, message: str):
+        self.exit(2, f"lmpgran: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="lmpgran",
+        description="LAMMPS granular simulations of dense 2D flows, and their analysis.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f".commands.{name}", __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__package__}.commands.{name}":
+                continue  # a command group not built yet
+            raise
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"lmpgran: error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"lmpgran: simulation failed: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("lmpgran: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,162 @@
+"""`lmpgran run`, `lmpgran deck` and `lmpgran demo`: scenes to decks to runs."""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+from ..decks import render_deck
+from ..engine import resume, run
+from ..errors import InputError
+from ..scenes import Material, PlaneShear, load_scene
+
+# CLI flag -> (scene field, type). Material flags go into the Material.
+SCENE_FLAGS = {
+    "grains": ("grains", int),
+    "I": ("inertial_number", float),
+    "shear_rate": ("shear_rate", float),
+    "pressure": ("pressure", float),
+    "strain": ("strain", float),
+    "transient": ("transient_strain", float),
+    "thermo_strain": ("thermo_strain", float),
+    "dump_strain": ("dump_strain", float),
+    "checkpoint_strain": ("checkpoint_strain", float),
+    "seed": ("seed", int),
+    "dt_fraction": ("dt_fraction", float),
+}
+MATERIAL_FLAGS = {
+    "E": ("youngs_modulus", float),
+    "restitution": ("restitution", float),
+    "friction": ("friction", float),
+    "polydispersity": ("polydispersity", float),
+}
+
+
+def _convert(flag: str, text: str, kind: type):
+    try:
+        return kind(text)
+    except ValueError:
+        what = "an integer" if kind is int else "a number"
+        raise InputError(f"--{flag.replace('_', '-')}: expected {what}, got {text!r}") from None
+
+
+def _add_scene_arguments(p) -> None:
+    p.add_argument("scene", help="'plane-shear', or a scene TOML file")
+    g = p.add_argument_group("plane shear")
+    for flag in SCENE_FLAGS:
+        g.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
+    m = p.add_argument_group("material")
+    for flag in MATERIAL_FLAGS:
+        m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
+
+
+def scene_from_args(args) -> PlaneShear:
+    given = {f: getattr(args, f) for f in SCENE_FLAGS if getattr(args, f) is not None}
+    material = {f: getattr(args, f) for f in MATERIAL_FLAGS if getattr(args, f) is not None}
+    if args.scene == PlaneShear.kind:
+        fields = {SCENE_FLAGS[f][0]: _convert(f, v, SCENE_FLAGS[f][1]) for f, v in given.items()}
+        mat = {MATERIAL_FLAGS[f][0]: _convert(f, v, MATERIAL_FLAGS[f][1]) for f, v in material.items()}
+        return PlaneShear(material=Material(**mat), **fields)
+    if args.scene.endswith(".toml"):
+        if given or material:
+            raise InputError("scene: flags cannot be combined with a scene file; edit the file instead")
+        return load_scene(args.scene)
+    raise InputError(f"scene: unknown scene {args.scene!r}; allowed: plane-shear, or a .toml scene file")
+
+
+def default_run_directory(scene: PlaneShear) -> Path:
+    """runs/<kind>-I<I>-N<grains>-<hash of all parameters>: one directory per state point."""
+    digest = hashlib.sha256(json.dumps(scene.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
+    return Path("runs") / f"{scene.kind}-I{scene.inertial_number_value:g}-N{scene.grains}-{digest}"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("run", help="run a scene in-process (serial or MPI) and print steady mu, phi, I")
+    _add_scene_arguments(p)
+    p.add_argument("--out", type=Path, help="run directory (default: runs/<scene>-<hash>)")
+    p.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks (runs under mpirun)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_run)
+
+    r = subparsers.add_parser("resume", help="continue an unfinished run from its last checkpoint")
+    r.add_argument("workdir", type=Path)
+    r.add_argument("--np", dest="ranks", default="1", metavar="K")
+    r.add_argument("--no-progress", action="store_true")
+    r.set_defaults(func=_resume)
+
+    d = subparsers.add_parser("deck", help="write the standalone LAMMPS deck of a scene (runs nothing)")
+    _add_scene_arguments(d)
+    d.add_argument("--out", type=Path, help="directory for deck.lmp and packing.data")
+    d.add_argument("--stdout", action="store_true", help="print the deck instead (no packing)")
+    d.set_defaults(func=_deck)
+
+    demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (about 1-2 min)")
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--no-progress", action="store_true")
+    demo.set_defaults(func=_demo)
+
+
+def _ranks(text: str) -> int:
+    ranks = _convert("np", text, int)
+    if ranks < 1:
+        raise InputError(f"--np: must be an integer >= 1, got {text!r}")
+    return ranks
+
+
+def _run(args) -> int:
+    scene = scene_from_args(args)
+    ranks = _ranks(args.ranks)
+    workdir = args.out or default_run_directory(scene)
+    print(f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
+          f"strain {scene.strain:g}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c -> {workdir}")
+    result = run(scene, workdir, progress=not args.no_progress, ranks=ranks)
+    print(result.summary())
+    return 0
+
+
+def _resume(args) -> int:
+    result = resume(args.workdir, progress=not args.no_progress, ranks=_ranks(args.ranks))
+    print(result.summary())
+    return 0
+
+
+def _deck(args) -> int:
+    from ..engine import prepare_run_directory
+
+    scene = scene_from_args(args)
+    if args.stdout:
+        print(render_deck(scene).text, end="")
+        return 0
+    workdir = args.out or default_run_directory(scene)
+    prepare_run_directory(scene, workdir)
+    print(f"wrote {workdir}/deck.lmp (run it there with: lmp -in deck.lmp)")
+    return 0
+
+
+#: The demo's sweep: (I, strain). 1000 grains; the run lengths keep it near a minute on one core.
+DEMO_SWEEP = [(0.1, 5.0), (0.04, 4.0), (0.015, 3.0)]
+DEMO_GRAINS = 1000
+
+
+def _demo(args) -> int:
+    import numpy as np
+
+    print(f"lmpgran demo: plane shear of {DEMO_GRAINS} discs (E = 1000 P, e = 0.5, mu_g = 0.5, +-20%),")
+    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after a strain of 1.\n")
+    started = time.perf_counter()
+    rows = []
+    for inertial, strain in DEMO_SWEEP:
+        scene = PlaneShear(grains=DEMO_GRAINS, inertial_number=inertial, strain=strain, transient_strain=1.0)
+        result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True)
+        rows.append(result)
+    print(f"\n{'I':>18} {'mu':>18} {'phi':>18} {'wall s':>7} {'atom-steps/s':>13}")
+    for r in rows:
+        print(f"{r.inertial_number:>18.4f} {r.mu:>18.4f} {r.phi:>18.4f} "
+              f"{r.record['wall_seconds']:>7.1f} {r.record['atom_steps_per_second']:>13.3g}")
+    inertial = np.array([r.inertial_number.mean for r in rows])
+    mu = np.array([r.mu.mean for r in rows])
+    b, mu0 = np.polyfit(inertial, mu, 1)
+    print(f"\nlinear fit mu = mu0 + b I: mu0 = {mu0:.3f}, b = {b:.2f}   (paper: mu0 = 0.26, b = 1.1)")
+    print(f"total wall time {time.perf_counter() - started:.0f} s; runs in {args.out}")
+    return 0

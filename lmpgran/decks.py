@@ -1,0 +1,132 @@
+"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``templates/``.
+
+Every value reaches a deck through the ``lmp`` filter (finite numbers only) or as a checked
+file name, so nothing a user types can add a command to a deck.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+import re
+from dataclasses import dataclass
+from importlib import resources
+
+import jinja2
+
+from . import __version__
+from .errors import InputError
+from .scenes import PlaneShear
+
+DECK_NAME = "deck.lmp"
+PACKING_DATA = "packing.data"
+
+#: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
+SKIN = 0.3
+#: Pressure-control gain and rate cap of fix deform/pressure (gain 1 holds Pyy within 0.5%).
+SHEAR_GAIN = 1.0
+SHEAR_MAX_RATE = 0.01
+COMPRESS_MAX_RATE = 0.01
+#: Viscous drag (per unit velocity) while preparing a packing: decay time ~ m/drag ~ 8.
+SETTLE_DRAG = 0.1
+#: Timestep of the preparation, in collision times: fixed, so a packing does not depend on the
+#: timestep of the run that uses it.
+PACKING_DT_FRACTION = 0.02
+
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9._/-]+$")
+
+
+def lmp_number(value) -> str:
+    """Format a finite number for a deck; anything else is refused."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise InputError(f"deck value: expected a finite number, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    return f"{float(value):.12g}"
+
+
+def safe_file_name(name: str, what: str = "file name") -> str:
+    """A path fragment that can stand in a deck: letters, digits, '._/-', no spaces or newlines."""
+    if not isinstance(name, str) or not _SAFE_NAME.match(name) or ".." in name.split("/"):
+        raise InputError(f"{what}: {name!r} may only hold letters, digits and '._/-'")
+    return name
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FunctionLoader(_template_source),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+    env.filters["lmp"] = lmp_number
+    return env
+
+
+def _template_source(name: str) -> str:
+    return resources.files("lmpgran.templates").joinpath(name).read_text()
+
+
+_ENV = _environment()
+
+
+@dataclass(frozen=True)
+class Deck:
+    """A rendered deck: ``text`` is standalone (ends with ``run``); ``setup`` stops before it."""
+
+    text: str
+    setup: str
+    steps: int
+
+
+def _render(template: str, **context) -> str:
+    return _ENV.get_template(template).render(version=__version__, **context)
+
+
+def render_deck(scene: PlaneShear, *, packing: str = PACKING_DATA, restart: str | None = None) -> Deck:
+    """Render the standalone LAMMPS deck of a plane-shear scene.
+
+    ``packing`` is the data file to start from; with ``restart`` the deck continues from a
+    checkpoint instead (fresh-start commands such as the velocity ramp are left out).
+    """
+    if not isinstance(scene, PlaneShear):
+        raise InputError(f"scene: expected a PlaneShear, got {type(scene).__name__}")
+    context = dict(
+        scene=scene,
+        m=scene.material,
+        rate=scene.rate,
+        timestep=scene.timestep,
+        steps=scene.steps,
+        thermo_every=scene.thermo_every,
+        dump_every=scene.dump_every,
+        checkpoint_every=scene.checkpoint_every,
+        skin=SKIN,
+        gain=SHEAR_GAIN,
+        max_rate=SHEAR_MAX_RATE,
+        fresh=restart is None,
+        packing=safe_file_name(packing, "packing"),
+        restart=None if restart is None else safe_file_name(restart, "restart"),
+        deck_name=DECK_NAME,
+    )
+    return Deck(
+        text=_render("plane_shear.lmp.j2", run_section=True, **context),
+        setup=_render("plane_shear.lmp.j2", run_section=False, **context),
+        steps=scene.steps,
+    )
+
+
+def render_packing_deck(scene: PlaneShear, *, initial: str, chunk: int) -> str:
+    """The compression deck of the packing preparation (runs are issued by the caller)."""
+    return _render(
+        "packing.lmp.j2",
+        grains=scene.grains,
+        pressure=scene.pressure,
+        m=scene.material,
+        timestep=PACKING_DT_FRACTION * scene.collision_time,
+        skin=SKIN,
+        gain=SHEAR_GAIN,
+        max_rate=COMPRESS_MAX_RATE,
+        drag=SETTLE_DRAG,
+        fresh=True,
+        initial=safe_file_name(initial, "initial"),
+        chunk=int(chunk),
+    )

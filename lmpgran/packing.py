@@ -1,0 +1,199 @@
+"""Packing preparation: a loose non-overlapping start compressed to the target pressure.
+
+Grains start on a square lattice whose spacing exceeds the largest diameter (so no two discs
+overlap), with diameters drawn uniformly on [1-p, 1+p] and random jitter. LAMMPS then
+compresses the box isotropically to Pxx = Pyy = P, in chunks, until the pressure holds within
+``PRESSURE_TOLERANCE`` and the grains are nearly at rest.
+
+Prepared packings are cached as ``packing.data`` (a LAMMPS data file) plus ``packing.json``
+(its metadata), keyed by what determines them: the grains, material, pressure, seed, timestep.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .decks import PACKING_DATA, render_packing_deck
+from .errors import SimulationError
+from .lammps_env import lammps_module
+from .scenes import PlaneShear
+
+PRESSURE_TOLERANCE = 0.02
+#: Kinetic energy per grain, in P d^2, below which the packing counts as at rest.
+REST_KINETIC_ENERGY = 1e-4
+CHUNK_STEPS = 1000
+MAX_CHUNKS = 400
+#: Lattice spacing over the largest diameter: the start is loose (phi ~ 0.5) and overlap-free.
+LATTICE_GAP = 1.05
+
+PACKING_META = "packing.json"
+
+
+@dataclass(frozen=True)
+class Packing:
+    """A prepared packing: where its data file is and what it holds."""
+
+    data_file: Path
+    grains: int
+    pressure: float
+    phi: float
+    box: tuple[float, float]
+    key: str
+    steps: int
+
+    @property
+    def directory(self) -> Path:
+        return self.data_file.parent
+
+
+def cache_root() -> Path:
+    root = os.environ.get("LMPGRAN_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "lmpgran"
+
+
+def packing_key(scene: PlaneShear) -> str:
+    """A hash of everything that determines the prepared packing."""
+    identity = {
+        "grains": scene.grains,
+        "pressure": scene.pressure,
+        "seed": scene.seed,
+        "material": asdict(scene.material),
+        "recipe": 1,
+    }
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def loose_start(grains: int, polydispersity: float, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Diameters, positions and box side of an overlap-free square-lattice start."""
+    rng = np.random.default_rng(seed)
+    diameters = rng.uniform(1 - polydispersity, 1 + polydispersity, grains)
+    side_sites = math.ceil(math.sqrt(grains))
+    spacing = LATTICE_GAP * (1 + polydispersity)
+    sites = np.stack(np.meshgrid(np.arange(side_sites), np.arange(side_sites)), -1).reshape(-1, 2)
+    sites = sites[rng.permutation(len(sites))[:grains]]
+    # Each disc may move within its cell by the spare gap, so no two ever touch.
+    spare = (spacing - diameters[:, None]) / 2
+    jitter = rng.uniform(-1, 1, (grains, 2)) * spare
+    positions = (sites + 0.5) * spacing + jitter
+    return diameters, positions, side_sites * spacing
+
+
+def write_initial_data(path: Path, diameters: np.ndarray, positions: np.ndarray, side: float,
+                       density: float) -> None:
+    lines = [
+        "lmpgran loose start (atom_style sphere: id type diameter density x y z)",
+        "",
+        f"{len(diameters)} atoms",
+        "1 atom types",
+        "",
+        f"0.0 {side:.12g} xlo xhi",
+        f"0.0 {side:.12g} ylo yhi",
+        "-0.5 0.5 zlo zhi",
+        "0.0 0.0 0.0 xy xz yz",
+        "",
+        "Atoms # sphere",
+        "",
+    ]
+    rows = (
+        f"{i + 1} 1 {d:.12g} {density:.12g} {x:.12g} {y:.12g} 0.0"
+        for i, (d, (x, y)) in enumerate(zip(diameters, positions))
+    )
+    path.write_text("\n".join(lines) + "\n" + "\n".join(rows) + "\n")
+
+
+def _compress(scene: PlaneShear, workdir: Path) -> dict:
+    """Run the compression in ``workdir``; return its final state."""
+    diameters, positions, side = loose_start(scene.grains, scene.material.polydispersity, scene.seed)
+    write_initial_data(workdir / "initial.data", diameters, positions, side, scene.material.density)
+    deck = render_packing_deck(scene, initial="initial.data", chunk=CHUNK_STEPS)
+    (workdir / "packing.lmp").write_text(deck)
+    lammps = lammps_module()
+    lmp = lammps.lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none", "-nocite"])
+    cwd = os.getcwd()
+    try:
+        os.chdir(workdir)
+        lmp.commands_string(deck)
+        for chunk in range(1, MAX_CHUNKS + 1):
+            lmp.command(f"run {CHUNK_STEPS}")
+            pxx, pyy = lmp.extract_variable("Pxx"), lmp.extract_variable("Pyy")
+            ke = lmp.extract_variable("ke_per_grain")
+            if not all(map(math.isfinite, (pxx, pyy, ke))):
+                raise SimulationError(f"packing: compression blew up (Pxx={pxx}, Pyy={pyy})")
+            pressure_ok = all(abs(p / scene.pressure - 1) < PRESSURE_TOLERANCE for p in (pxx, pyy))
+            if pressure_ok and ke < REST_KINETIC_ENERGY * scene.pressure:
+                break
+        else:
+            raise SimulationError(
+                f"packing: not settled after {MAX_CHUNKS * CHUNK_STEPS} steps "
+                f"(Pxx={pxx:.3f}, Pyy={pyy:.3f}, ke/grain={ke:.2e})"
+            )
+        lmp.command("velocity all set 0.0 0.0 0.0")
+        lmp.command(f"write_data {PACKING_DATA} nocoeff")
+        return {
+            "phi": lmp.extract_variable("phi"),
+            "box": (lmp.get_thermo("lx"), lmp.get_thermo("ly")),
+            "pressure_xx": pxx,
+            "pressure_yy": pyy,
+            "steps": chunk * CHUNK_STEPS,
+        }
+    finally:
+        os.chdir(cwd)
+        lmp.close()
+
+
+def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bool = False) -> Packing:
+    """Return the scene's prepared packing, from the cache or made (and cached) now."""
+    key = packing_key(scene)
+    root = (cache or cache_root()) / "packings"
+    final = root / key
+    if final.joinpath(PACKING_META).exists() and not refresh:
+        return _read_packing(final)
+    root.mkdir(parents=True, exist_ok=True)
+    building = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
+    try:
+        started = time.perf_counter()
+        state = _compress(scene, building)
+        meta = {
+            "key": key,
+            "grains": scene.grains,
+            "pressure": scene.pressure,
+            "seed": scene.seed,
+            "material": asdict(scene.material),
+            "wall_seconds": time.perf_counter() - started,
+            "lmpgran_version": __version__,
+            **state,
+        }
+        building.joinpath(PACKING_META).write_text(json.dumps(meta, indent=2))
+        if refresh and final.exists():
+            shutil.rmtree(final)
+        try:
+            building.rename(final)  # atomic: a packing directory is complete or absent
+        except OSError:
+            if not final.joinpath(PACKING_META).exists():
+                raise
+    finally:
+        shutil.rmtree(building, ignore_errors=True)
+    return _read_packing(final)
+
+
+def _read_packing(directory: Path) -> Packing:
+    meta = json.loads(directory.joinpath(PACKING_META).read_text())
+    return Packing(
+        data_file=directory / PACKING_DATA,
+        grains=meta["grains"],
+        pressure=meta["pressure"],
+        phi=meta["phi"],
+        box=tuple(meta["box"]),
+        key=meta["key"],
+        steps=meta["steps"],
+    )

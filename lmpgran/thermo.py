@@ -1,0 +1,73 @@
+"""Thermo output of a run: reading ``thermo.dat`` and steady-state block averages."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+THERMO_FILE = "thermo.dat"
+THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
+
+
+def read_thermo(path: str | Path) -> pd.DataFrame:
+    """Read a ``fix ave/time`` thermo file; rows repeated by a resumed run are dropped."""
+    path = Path(path)
+    if not path.exists():
+        return pd.DataFrame(columns=THERMO_COLUMNS)
+    table = pd.read_csv(path, sep=r"\s+", comment="#", header=None, names=THERMO_COLUMNS)
+    table = table.apply(pd.to_numeric, errors="coerce").dropna()
+    table["step"] = table["step"].astype(np.int64)
+    return table.drop_duplicates("step", keep="first").sort_values("step").reset_index(drop=True)
+
+
+def truncate_thermo(path: Path, last_step: int) -> None:
+    """Drop thermo rows after ``last_step`` (a checkpoint), so a resumed run appends cleanly."""
+    if not path.exists():
+        return
+    kept = []
+    for line in path.read_text().splitlines(keepends=True):
+        fields = line.split()
+        if line.startswith("#") or not fields:
+            kept.append(line)
+        elif fields[0].isdigit() and int(fields[0]) <= last_step:
+            kept.append(line)
+    path.write_text("".join(kept))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A steady-state mean and its standard error from block averages."""
+
+    mean: float
+    error: float
+
+    def __format__(self, spec: str) -> str:
+        spec = spec or ".4g"
+        return f"{self.mean:{spec}} ± {self.error:{spec}}"
+
+
+def block_average(values: np.ndarray, blocks: int = 5) -> Estimate:
+    """Mean of ``values`` with the standard error of the means of ``blocks`` equal blocks.
+
+    Blocks longer than the correlation time make the block means independent, which a
+    plain standard error of correlated samples is not.
+    """
+    values = np.asarray(values, float)
+    blocks = min(blocks, len(values))
+    if blocks < 2:
+        return Estimate(float(values.mean()) if len(values) else math.nan, math.nan)
+    means = np.array([chunk.mean() for chunk in np.array_split(values, blocks)])
+    return Estimate(float(values.mean()), float(means.std(ddof=1) / math.sqrt(blocks)))
+
+
+def steady_state(thermo: pd.DataFrame, *, transient_strain: float, shear_rate: float,
+                 density: float = 1.0, diameter: float = 1.0, blocks: int = 5) -> dict[str, Estimate]:
+    """Steady mu, phi, Pxx, Pyy and I = gamma_dot d / sqrt(Pyy/rho), skipping the transient."""
+    steady = thermo[thermo["strain"] >= transient_strain]
+    inertial = shear_rate * diameter / np.sqrt(steady["Pyy"].to_numpy() / density)
+    out = {name: block_average(steady[name].to_numpy(), blocks) for name in ("mu", "phi", "Pxx", "Pyy")}
+    out["I"] = block_average(inertial, blocks)
+    return out
