@@ -15,7 +15,7 @@ import jinja2
 
 from . import __version__
 from .errors import InputError
-from .scenes import PlaneShear
+from .scenes import Material, PlaneShear
 
 DECK_NAME = "deck.lmp"
 PACKING_DATA = "packing.data"
@@ -80,6 +80,12 @@ class Deck:
 
 def _render(template: str, **context) -> str:
     return _ENV.get_template(template).render(version=__version__, **context)
+
+
+def contact_commands(material: Material, timestep: float) -> str:
+    """The contact law and disc integration of every deck, for small hand-built test decks."""
+    context = dict(m=material, skin=SKIN, timestep=timestep, fresh=True)
+    return _render("_contacts.j2", **context) + "\n" + _render("_discs.j2", **context)
 
 
 def render_deck(scene: PlaneShear, *, packing: str = PACKING_DATA, restart: str | None = None) -> Deck:

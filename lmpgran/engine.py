@@ -13,7 +13,7 @@ A run directory holds everything about one run::
                       exists with status "complete"
 
 The run goes in chunks so that progress (in strain, with ETA) can be shown; chunks continue one
-LAMMPS run (``run N upto start 0 stop S pre no``) so the trajectory is the one ``lmp -in`` gives.
+LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one ``lmp -in`` gives.
 """
 from __future__ import annotations
 
@@ -197,7 +197,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> No
         step, first = start_step, True
         while step < total:
             target = min(total, step + chunk)
-            lmp.command(f"run {target} upto start 0 stop {total} pre {'yes' if first else 'no'} post no")
+            # start/stop span the whole of this execution, as one `run total upto` would.
+            lmp.command(f"run {target} upto start {start_step} stop {total} pre {'yes' if first else 'no'} post no")
             first = False
             step = int(lmp.extract_global("ntimestep"))
             _health_check(lmp, scene, natoms)

@@ -208,7 +208,8 @@ class PlaneShear:
 
     @property
     def checkpoint_every(self) -> int:
-        return self.steps_for(self.checkpoint_strain)
+        # Whole thermo intervals, so a resumed run's thermo rows continue without a gap.
+        return self.thermo_every * max(1, round(self.steps_for(self.checkpoint_strain) / self.thermo_every))
 
     def to_dict(self) -> dict:
         out = dataclasses.asdict(self)

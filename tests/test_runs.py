@@ -1,0 +1,137 @@
+"""Tiny real LAMMPS runs: packing, steady plane shear, lmp -in equivalence, resume, MPI."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lmpgran.engine import resume, run
+from lmpgran.lammps_env import lmp_executable
+from lmpgran.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
+from lmpgran.scenes import PlaneShear
+from lmpgran.thermo import read_thermo
+
+pytestmark = pytest.mark.lammps
+
+TINY = PlaneShear(grains=200, inertial_number=0.1, strain=1.0, transient_strain=0.2,
+                  checkpoint_strain=0.3, dump_strain=0.1, seed=3)
+
+
+def test_loose_start_has_no_overlaps():
+    diameters, positions, side = loose_start(500, 0.2, seed=1)
+    delta = positions[:, None, :] - positions[None, :, :]
+    delta -= side * np.round(delta / side)  # periodic images
+    distance = np.linalg.norm(delta, axis=-1)
+    contact = 0.5 * (diameters[:, None] + diameters[None, :])
+    np.fill_diagonal(distance, np.inf)
+    assert (distance > contact).all()
+    assert diameters.min() >= 0.8 and diameters.max() <= 1.2
+
+
+def test_packing_reaches_pressure_and_is_cached(packing_cache):
+    scene = PlaneShear(grains=300, seed=11)
+    first = prepare_packing(scene)
+    meta = json.loads(first.directory.joinpath("packing.json").read_text())
+    for key in ("pressure_xx", "pressure_yy"):
+        assert abs(meta[key] - 1.0) < PRESSURE_TOLERANCE
+    assert 0.75 < first.phi < 0.86  # a jammed frictional disc packing
+    stamp = first.data_file.stat().st_mtime_ns
+    again = prepare_packing(PlaneShear(grains=300, seed=11, inertial_number=0.01))
+    assert again.key == first.key and again.data_file.stat().st_mtime_ns == stamp
+
+
+def test_steady_shear_holds_pyy_at_p(steady_shear):
+    assert steady_shear.steady["Pyy"].mean == pytest.approx(1.0, abs=0.02)
+    assert steady_shear.inertial_number.mean == pytest.approx(0.1, rel=0.02)
+
+
+def test_normal_stresses_are_equal_at_i_01(steady_shear):
+    # Fig. 1c of the paper: sigma_xx = sigma_yy = P once the streaming velocity is removed.
+    assert steady_shear.steady["Pxx"].mean == pytest.approx(1.0, abs=0.05)
+    assert steady_shear.steady["Pyy"].mean == pytest.approx(1.0, abs=0.05)
+
+
+def test_steady_friction_follows_the_local_law(steady_shear):
+    # mu(I) = mu0 + b I with the paper's mu0 = 0.26, b = 1.1; a 1000-grain box is noisier.
+    mu = steady_shear.mu
+    assert mu.error < 0.02
+    assert mu.mean == pytest.approx(0.26 + 1.1 * 0.1, abs=max(0.04, 3 * mu.error))
+
+
+def test_run_record_is_complete(steady_shear):
+    record = json.loads((steady_shear.workdir / "run.json").read_text())
+    assert record["status"] == "complete"
+    assert record["lees_edwards"]["shear_rate"] == pytest.approx(0.1)
+    assert record["timestep"] == pytest.approx(steady_shear.record["scene_derived"]["collision_time"] * 0.02)
+    assert record["atom_steps_per_second"] > 0 and record["lammps_version"] == 20250722
+    assert record["scene"]["grains"] == 1000
+
+
+def test_thermo_dataframe(steady_shear):
+    thermo = steady_shear.thermo
+    assert list(thermo.columns) == ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
+    assert thermo["step"].is_monotonic_increasing and thermo["strain"].iloc[-1] == pytest.approx(4.0, abs=0.02)
+    assert np.allclose(thermo["mu"], -thermo["Pxy"] / thermo["Pyy"], atol=0.05)
+
+
+def test_standalone_deck_gives_the_in_process_thermo(tmp_path):
+    inproc = run(TINY, tmp_path / "inproc", progress=False)
+    standalone = tmp_path / "standalone"
+    standalone.mkdir()
+    for name in ("deck.lmp", "packing.data"):
+        shutil.copy(inproc.workdir / name, standalone / name)
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    subprocess.run([str(lmp_executable()), "-in", "deck.lmp", "-screen", "none"], cwd=standalone,
+                   check=True, env=env)
+    a = read_thermo(inproc.workdir / "thermo.dat")
+    b = read_thermo(standalone / "thermo.dat")
+    assert len(a) == len(b) > 10
+    np.testing.assert_allclose(a.to_numpy(), b.to_numpy(), rtol=1e-9)
+
+
+def _dump_steps(path):
+    lines = path.read_text().splitlines()
+    return [int(lines[i + 1]) for i, line in enumerate(lines) if line == "ITEM: TIMESTEP"]
+
+
+def test_resume_continues_from_the_last_checkpoint(tmp_path):
+    full = run(TINY, tmp_path / "full", progress=False)
+    cut = tmp_path / "cut"
+    shutil.copytree(full.workdir, cut)
+    # Pretend the run died after its last checkpoint: no record, outputs run past the checkpoint.
+    for name in ("run.json", ".execute.json"):
+        (cut / name).unlink()
+    resumed = resume(cut, progress=False)
+    assert resumed.record["resumed_from"] in ("checkpoint.a.restart", "checkpoint.b.restart")
+    assert 0 < resumed.record["steps_run"] < TINY.steps
+    a, b = full.thermo, resumed.thermo
+    assert list(a["step"]) == list(b["step"])  # nothing missing, nothing twice
+    resumed_step = TINY.steps - resumed.record["steps_run"]
+    before = a["step"] <= resumed_step
+    np.testing.assert_array_equal(a[before].to_numpy(), b[before].to_numpy())
+    # After the checkpoint the chaotic trajectories part, but the box keeps its pressure
+    # (a deform fix that snapped back to its start box gave Pyy ~ 15 here).
+    assert np.abs(b.loc[~before, "Pyy"] - 1.0).max() < 0.3
+    assert _dump_steps(cut / "dump.lammpstrj") == _dump_steps(full.workdir / "dump.lammpstrj")
+
+
+def test_finished_run_is_not_rerun(tmp_path):
+    first = run(TINY, tmp_path / "r", progress=False)
+    again = run(TINY, tmp_path / "r", progress=False, resume=True)
+    assert again.record == first.record
+
+
+def test_mpi_two_ranks(tmp_path):
+    result = run(TINY, tmp_path / "mpi", progress=False, ranks=2)
+    assert result.record["ranks"] == 2
+    assert result.steady["Pyy"].mean == pytest.approx(1.0, abs=0.05)
+
+
+def test_lammps_imports_without_ld_library_path():
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    code = "import lmpgran, lammps; l = lammps.lammps(cmdargs=['-log','none','-screen','none']); print(l.version())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "20250722"
