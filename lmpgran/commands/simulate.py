@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from pathlib import Path
 
@@ -143,16 +144,20 @@ def _demo(args) -> int:
     import numpy as np
 
     print(f"lmpgran demo: plane shear of {DEMO_GRAINS} discs (E = 1000 P, e = 0.5, mu_g = 0.5, +-20%),")
-    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after a strain of 1.\n")
+    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after a strain of 1.")
+    print(f"Runs go to {args.out}; finished ones are reused, not rerun.\n")
+    ranks = min(2, os.cpu_count() or 1)  # MPI over the cores a laptop or CI machine has
     started = time.perf_counter()
     rows = []
     for inertial, strain in DEMO_SWEEP:
         scene = PlaneShear(grains=DEMO_GRAINS, inertial_number=inertial, strain=strain, transient_strain=1.0)
-        result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True)
+        result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True,
+                     ranks=ranks)
         rows.append(result)
-    print(f"\n{'I':>18} {'mu':>18} {'phi':>18} {'wall s':>7} {'atom-steps/s':>13}")
+    print(f"\n{'I':>17} {'mu':>17} {'phi':>17} {'wall s':>7} {'atom-steps/s':>13}")
     for r in rows:
-        print(f"{r.inertial_number:>18.4f} {r.mu:>18.4f} {r.phi:>18.4f} "
+        cells = [format(value, ".4f") for value in (r.inertial_number, r.mu, r.phi)]
+        print(" ".join(f"{c:>17}" for c in cells),
               f"{r.record['wall_seconds']:>7.1f} {r.record['atom_steps_per_second']:>13.3g}")
     inertial = np.array([r.inertial_number.mean for r in rows])
     mu = np.array([r.mu.mean for r in rows])

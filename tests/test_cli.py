@@ -1,0 +1,66 @@
+"""The command line as a newcomer meets it: one-line errors, nothing written, real runs."""
+import subprocess
+import sys
+
+import pytest
+
+from lmpgran.cli import main
+
+
+def lmpgran(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lmpgran.cli", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+@pytest.mark.parametrize("args,names", [
+    (["run", "plane-shear", "--I", "-1"], "inertial_number"),
+    (["run", "plane-shear", "--I", "abc"], "--I"),
+    (["run", "plane-shear", "--grains", "12"], "grains"),
+    (["run", "plane-shear", "--grains", "1e3"], "--grains"),
+    (["run", "plane-shear", "--pressure", "0"], "pressure"),
+    (["run", "plane-shear", "--restitution", "0"], "material.restitution"),
+    (["run", "plane-shear", "--polydispersity", "1.2"], "material.polydispersity"),
+    (["run", "plane-shear", "--dt-fraction", "0.3"], "dt_fraction"),
+    (["run", "plane-shear", "--I", "0.1\nrun 10"], "--I"),
+    (["run", "couette"], "scene"),
+    (["run", "plane-shear", "--np", "0"], "--np"),
+    (["run", "plane-shear", "--frobnicate", "1"], "unrecognized arguments"),
+    (["deck", "plane-shear", "--E", "-3"], "material.youngs_modulus"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, names):
+    out = lmpgran(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lmpgran: error: ") and names in lines[0]
+    assert "Traceback" not in out.stderr
+    assert list(tmp_path.iterdir()) == []  # no run directory, no LAMMPS log
+
+
+def test_scene_file_with_unknown_key(tmp_path):
+    (tmp_path / "s.toml").write_text("grains = 300\nstrian = 2\n")
+    out = lmpgran("run", "s.toml", cwd=tmp_path)
+    assert out.returncode == 2 and "unknown key 'strian'" in out.stderr
+
+
+def test_deck_to_stdout(capsys):
+    assert main(["deck", "plane-shear", "--I", "0.02", "--grains", "400", "--stdout"]) == 0
+    text = capsys.readouterr().out
+    assert "fix             shear all deform/pressure 1 xy erate 0.02" in text
+
+
+@pytest.mark.lammps
+def test_run_prints_steady_values(tmp_path, capsys):
+    code = main(["run", "plane-shear", "--I", "0.1", "--grains", "200", "--strain", "0.6",
+                 "--transient", "0.2", "--out", str(tmp_path / "r"), "--no-progress"])
+    assert code == 0
+    out = capsys.readouterr().out
+    for label in ("I   =", "mu  =", "phi =", "atom-steps/s"):
+        assert label in out
+    assert (tmp_path / "r" / "run.json").exists()
+
+
+@pytest.mark.lammps
+def test_info():
+    out = lmpgran("info")
+    assert out.returncode == 0
+    assert "LAMMPS version        20250722" in out.stdout and "MPI support           yes" in out.stdout
