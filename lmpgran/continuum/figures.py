@@ -1,0 +1,94 @@
+"""The paper's model figures: panels (c)-(e) of Figs. 6 and 7, and Fig. 8.
+
+Measured values are symbols; the local law is dotted, the cooperative model dashed and the
+cluster model solid, as in the paper. Functions take :class:`~.compare.Comparison` objects,
+return the matplotlib Figure and write a PNG when given a path.
+"""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .compare import Comparison  # noqa: E402
+
+MARKERS = ("s", "o", "^", "v", "D", "<", ">", "p")
+LINESTYLES = {"local": ":", "cooperative": "--", "cluster": "-"}
+
+
+def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, path=None,
+                    markers=MARKERS, mu0: float | None = 0.26):
+    """Panels (c) mu(y), (d) I(y) on a log axis, (e) xi(y) and l(y), for one or more runs."""
+    if isinstance(comparisons, Comparison):
+        comparisons = [comparisons]
+    labels = labels or [None] * len(comparisons)
+    fig, (ax_mu, ax_I, ax_len) = plt.subplots(1, 3, figsize=(11, 4.2), sharey=True)
+    I_low = np.inf
+    for k, (comp, label) in enumerate(zip(comparisons, labels)):
+        color = f"C{k}"
+        marker = markers[k % len(markers)]
+        data = comp.profile
+        y = data["y"].to_numpy()
+        step = max(1, y.size // 60)  # about 60 symbols per run keep the curves visible
+        ax_mu.plot(data["mu"].to_numpy()[::step], y[::step], marker, color=color, mfc="none",
+                   ms=4, label=label)
+        measured = np.abs(data["I"].to_numpy())
+        ax_I.plot(measured[::step], y[::step], marker, color=color, mfc="none", ms=4)
+        above = measured > comp.noise_floor
+        if above.any():
+            I_low = min(I_low, measured[above].min())
+        for name, r in comp.results.items():
+            ax_I.plot(np.where(r.I > 0, r.I, np.nan), r.y, LINESTYLES[name], color=color, lw=1.3)
+            if name != "local":
+                ax_len.plot(np.where(np.isfinite(r.length) & (r.length > 0), r.length, np.nan),
+                            r.y, LINESTYLES[name], color=color, lw=1.3)
+    if mu0 is not None:  # the yield lines, on the side(s) where the runs have stresses
+        signs = {np.sign(m) for c in comparisons for m in (c.profile["mu"].min(),
+                                                           c.profile["mu"].max())}
+        for sign in signs - {0.0}:
+            ax_mu.axvline(sign * mu0, color="0.6", lw=0.8, ls=":")
+    ax_I.set_xscale("log")
+    if np.isfinite(I_low):
+        ax_I.set_xlim(left=I_low / 5)
+    ax_len.set_xscale("log")
+    ax_mu.set_xlabel(r"$\mu$")
+    ax_mu.set_ylabel(r"$y/d$")
+    ax_I.set_xlabel(r"$I$")
+    ax_len.set_xlabel(r"$\xi/d$ (dashed), $\ell/d$ (solid)")
+    for ax, tag in zip((ax_mu, ax_I, ax_len), "cde"):
+        ax.set_title(f"({tag})", loc="left", fontsize=10)
+    # One legend for line styles, one for runs.
+    handles = [plt.Line2D([], [], color="k", ls=ls, label=name)
+               for name, ls in LINESTYLES.items()]
+    ax_I.legend(handles=handles, fontsize=8, loc="best")
+    if any(labels):
+        ax_mu.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def mean_lengths_figure(comparisons, labels=None, path=None, markers=MARKERS):
+    """Fig. 8: <l> against <xi> for many runs, with the line <xi> = <l>/sqrt(24)."""
+    points = [(c.mean_xi, c.mean_ell) for c in comparisons]
+    labels = labels or [None] * len(points)
+    fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    for k, ((xi, ell), label) in enumerate(zip(points, labels)):
+        ax.plot(xi, ell, markers[k % len(markers)], color=f"C{k}", ms=7, label=label)
+    finite = np.array([p for p in points if np.all(np.isfinite(p))])
+    top = 1.2 * max(finite[:, 0].max(), finite[:, 1].max() / np.sqrt(24)) if finite.size else 1
+    xi_line = np.linspace(0, top, 2)
+    ax.plot(xi_line, np.sqrt(24) * xi_line, "k--", lw=1,
+            label=r"$\langle\xi\rangle = \langle\ell\rangle/\sqrt{24}$")
+    ax.set_xlim(0, top)
+    ax.set_ylim(0, None)
+    ax.set_xlabel(r"$\langle\xi\rangle/d$")
+    ax.set_ylabel(r"$\langle\ell\rangle/d$")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=130)
+    return fig
