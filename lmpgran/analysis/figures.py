@@ -1,0 +1,145 @@
+"""Figures of the analyses (Kharel & Rognon Figs. 2 and 4), as PNG with matplotlib Agg."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+import numpy as np  # noqa: E402
+from matplotlib.collections import EllipseCollection, PolyCollection  # noqa: E402
+
+from .clusters import SizeFit, size_pdf  # noqa: E402
+from .neighbours import Triangulation, minimum_image  # noqa: E402
+
+JAMMED_COLOUR = "#08306b"  # dark blue, as in the paper
+
+
+def _discs(ax, positions, radius, values, cmap, limit, label):
+    discs = EllipseCollection(2 * radius, 2 * radius, np.zeros(len(radius)), units="xy",
+                              offsets=positions, offset_transform=ax.transData, cmap=cmap)
+    discs.set_array(values)
+    discs.set_clim(-limit, limit)
+    ax.add_collection(discs)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x / d")
+    ax.set_ylabel("y / d")
+    plt.colorbar(discs, ax=ax, shrink=0.8, label=label)
+
+
+def _scale(values, shear_rate):
+    """Show gradients in units of γ̇ when it is known; the colour range covers most grains."""
+    unit = abs(shear_rate) if shear_rate else 1.0
+    scaled = values / unit
+    limit = np.nanpercentile(np.abs(scaled), 95) or 1.0
+    return scaled, limit, ("/ γ̇" if shear_rate else "")
+
+
+def gradient_maps(tri: Triangulation, radius, F, path, shear_rate=None) -> Path:
+    """Per-grain maps of F_xy (shear orthogonal to the flow) and F_yx (parallel to it)."""
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6), constrained_layout=True)
+    for ax, (a, b), name in zip(axes, ((0, 1), (1, 0)), ("F_xy", "F_yx")):
+        values, limit, unit = _scale(F[:, a, b], shear_rate)
+        _discs(ax, tri.points[: tri.n], radius, values, "RdBu_r", limit, f"{name} {unit}")
+        ax.set_title(f"${name[0]}_{{{name[2:]}}}$")
+    return _save(fig, path)
+
+
+def vorticity_map(tri: Triangulation, radius, vorticity, path, shear_rate=None) -> Path:
+    """Per-grain vorticity ω = ½(F_xy − F_yx); rigid clusters show ω ≈ γ̇/2."""
+    fig, ax = plt.subplots(figsize=(7, 6), constrained_layout=True)
+    values, limit, unit = _scale(vorticity, shear_rate)
+    _discs(ax, tri.points[: tri.n], radius, values, "PuOr_r", limit, f"ω {unit}")
+    ax.set_title("vorticity ω = ½(F_xy − F_yx)")
+    return _save(fig, path)
+
+
+def triplet_map(tri: Triangulation, dv_max, jammed, path) -> Path:
+    """Triplets coloured by |Δv|max, the jammed ones in dark blue (Fig. 2e-f)."""
+    grains = tri.points[: tri.n]
+    t = tri.owner[tri.triangles]
+    first = grains[t[:, 0]]
+    box = np.array([[tri.lx, 0.0], [tri.tilt, tri.ly]])
+    # Draw each triangle whole, next to its first vertex, even across a seam.
+    corners = np.stack([first] + [first + minimum_image(grains[t[:, k]] - first, box, tri.periodic)
+                                  for k in (1, 2)], axis=1)
+    # Also draw the periodic copies of triangles that poke out, so the seams are filled.
+    copies, values, mask = [], [], []
+    for k in (-1, 0, 1) if tri.periodic[0] else (0,):
+        for j in (-1, 0, 1) if tri.periodic[1] else (0,):
+            shifted = corners + k * box[0] + j * box[1]
+            seen = ((shifted[..., 0].max(1) > 0) & (shifted[..., 0].min(1) < tri.lx)
+                    & (shifted[..., 1].max(1) > 0) & (shifted[..., 1].min(1) < tri.ly))
+            copies.append(shifted[seen])
+            values.append(dv_max[seen])
+            mask.append(jammed[seen])
+    corners, dv_max, shown_jammed = np.concatenate(copies), np.concatenate(values), np.concatenate(mask)
+    fig, ax = plt.subplots(figsize=(7, 6), constrained_layout=True)
+    free = PolyCollection(corners[~shown_jammed], cmap="YlOrRd", edgecolors="none")
+    free.set_array(dv_max[~shown_jammed])
+    ax.add_collection(free)
+    ax.add_collection(PolyCollection(corners[shown_jammed], facecolors=JAMMED_COLOUR, edgecolors="none"))
+    plt.colorbar(free, ax=ax, shrink=0.8, label="|Δv|max (unjammed triplets)")
+    ax.set_xlim(0, tri.lx)
+    ax.set_ylim(0, tri.ly)
+    ax.set_aspect("equal")
+    ax.set_title(f"jammed triplets (dark blue): {jammed.mean():.0%}")
+    ax.set_xlabel("x / d")
+    ax.set_ylabel("y / d")
+    return _save(fig, path)
+
+
+def cluster_pdf(runs, path, diameter=1.0) -> Path:
+    """PDF of cluster length ℓ for each run, log-log, with its cut-off power-law fit (Fig. 4a).
+
+    ``runs``: list of (label, lengths, SizeFit or None).
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 5), constrained_layout=True)
+    colours = plt.cm.viridis(np.linspace(0, 0.9, max(len(runs), 1)))
+    for (label, lengths, fit), colour in zip(runs, colours):
+        centres, pdf = size_pdf(lengths, diameter=diameter)
+        ax.loglog(centres, pdf, "o", color=colour, label=label)
+        if isinstance(fit, SizeFit):
+            ell = np.geomspace(centres[0], centres[-1], 200)
+            model = ell ** -fit.beta * np.exp(-ell / fit.cutoff)
+            # Scale the model to the measured PDF where both are defined.
+            ok = np.isfinite(pdf)
+            at = np.interp(centres[ok], ell, model)
+            # A pure power law drives ℓc to infinity: say so rather than print 1e13.
+            cutoff = f"{fit.cutoff:.3g}" if fit.cutoff < 100 * centres[-1] else "≫ ℓmax"
+            ax.loglog(ell, model * np.exp(np.mean(np.log(pdf[ok] / at))), "-", color=colour,
+                      label=f"β = {fit.beta:.2f}, ℓc {'= ' if cutoff[0] != '≫' else ''}{cutoff}")
+    ax.set_xlabel("cluster length ℓ")
+    ax.set_ylabel("P(ℓ)")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def length_vs_inertial_number(inertial_numbers, series, path, diameter=1.0) -> Path:
+    """⟨ℓ⟩ against I on log-log axes, with fits ⟨ℓ⟩ = k·d/I^α (Fig. 4b inset).
+
+    ``series``: {label: (mean lengths, LengthScaling or None)}.
+    """
+    I = np.asarray(inertial_numbers, dtype=float)
+    line = np.geomspace(I.min(), I.max(), 50)
+    fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
+    for k, (label, (means, fit)) in enumerate(series.items()):
+        ax.loglog(I, means, "os"[k % 2], color=f"C{k}", label=label)
+        if fit is not None:
+            ax.loglog(line, fit.k * diameter / line**fit.alpha, "--", color=f"C{k}",
+                      label=f"α = {fit.alpha:.2f} ± {fit.alpha_err:.2f}")
+    ax.set_xlabel("inertial number I")
+    ax.set_ylabel("⟨ℓ⟩")
+    ax.legend()
+    return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+

@@ -1,0 +1,108 @@
+"""Per-grain velocity gradient from Voronoi neighbours (Kharel & Rognon, section 2.1).
+
+For grain i with Voronoi neighbours j, branch vectors l = x_j − x_i and relative velocities
+v = v_j − v_i:
+
+    F^i = <l ⊗ l>^-1 · <l ⊗ v>,   written so that F[a, b] = ∂v_a/∂x_b,
+
+so a simple shear v_x = γ̇·y gives F[x, y] = γ̇. The vorticity is the paper's
+ω = ½(F_xy − F_yx), +γ̇/2 in that shear.
+"""
+from __future__ import annotations
+
+import numpy as np
+from MDAnalysis.analysis.base import AnalysisBase
+from MDAnalysis.analysis.results import ResultsGroup
+
+from .neighbours import Triangulation, check_trajectory_shear_rate, resolve_shear_rate, triangulate
+
+
+def velocity_gradient(triangulation: Triangulation) -> np.ndarray:
+    """(n, 2, 2) gradient F of every grain of one triangulated frame.
+
+    A grain whose neighbours are all collinear has no defined gradient: NaN.
+    """
+    n = triangulation.n
+    l, v = triangulation.edge_vectors()
+    # Both ends of an edge get the same l⊗l and l⊗v: (−l)⊗(−l) = l⊗l.
+    ends = np.concatenate([triangulation.edges[:, 0], triangulation.owner[triangulation.edges[:, 1]]])
+
+    def total(weights):
+        return np.bincount(ends, weights=np.tile(weights, 2), minlength=n)
+
+    mxx, mxy, myy = total(l[:, 0] ** 2), total(l[:, 0] * l[:, 1]), total(l[:, 1] ** 2)
+    # N[b, a] = Σ l_b v_a
+    nxx, nxy = total(l[:, 0] * v[:, 0]), total(l[:, 0] * v[:, 1])
+    nyx, nyy = total(l[:, 1] * v[:, 0]), total(l[:, 1] * v[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = mxx * myy - mxy**2
+        det = np.where(np.abs(det) > 1e-12 * (mxx * myy), det, np.nan)
+        # X = M^-1 N has X[b, a] = ∂v_a/∂x_b; F is its transpose.
+        F = np.empty((n, 2, 2))
+        F[:, 0, 0] = (myy * nxx - mxy * nyx) / det
+        F[:, 1, 0] = (myy * nxy - mxy * nyy) / det
+        F[:, 0, 1] = (mxx * nyx - mxy * nxx) / det
+        F[:, 1, 1] = (mxx * nyy - mxy * nxy) / det
+    return F
+
+
+def vorticity(F: np.ndarray) -> np.ndarray:
+    """The paper's ω = ½(F_xy − F_yx) (positive for v_x = γ̇·y with γ̇ > 0)."""
+    return 0.5 * (F[..., 0, 1] - F[..., 1, 0])
+
+
+def strain_rate(F: np.ndarray) -> np.ndarray:
+    """Symmetric part ½(F + Fᵀ)."""
+    return 0.5 * (F + np.swapaxes(F, -1, -2))
+
+
+class VelocityGradient(AnalysisBase):
+    """Per-grain velocity gradient F over a trajectory.
+
+    Parameters
+    ----------
+    atomgroup : MDAnalysis.AtomGroup
+        The grains (e.g. without wall grains).
+    shear_rate : float, optional
+        Lees-Edwards shear rate; defaults to the one :func:`lmpgran.load` found. Needed when
+        the box is tilted.
+
+    Results
+    -------
+    F : (n_frames, n_atoms, 2, 2)
+        F[..., a, b] = ∂v_a/∂x_b, atoms in atomgroup order (id order for :func:`lmpgran.load`).
+    vorticity : (n_frames, n_atoms)
+        ½(F_xy − F_yx).
+    strain_rate : (n_frames, n_atoms, 2, 2)
+        ½(F + Fᵀ).
+    ids : (n_atoms,)
+        Atom ids.
+
+    Runs with ``backend="multiprocessing"`` (or ``"dask"``) and ``n_workers``.
+    """
+
+    _analysis_algorithm_is_parallelizable = True
+
+    @classmethod
+    def get_supported_backends(cls):
+        return ("serial", "multiprocessing", "dask")
+
+    def __init__(self, atomgroup, shear_rate=None, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
+
+    def _get_aggregator(self):
+        return ResultsGroup(lookup={"F": ResultsGroup.ndarray_vstack})
+
+    def _prepare(self):
+        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+        self.results.F = np.empty((self.n_frames, self._ag.n_atoms, 2, 2))
+
+    def _single_frame(self):
+        self.results.F[self._frame_index] = velocity_gradient(triangulate(self._ag, self.shear_rate))
+
+    def _conclude(self):
+        self.results.vorticity = vorticity(self.results.F)
+        self.results.strain_rate = strain_rate(self.results.F)
+        self.results.ids = self._ag.ids
