@@ -1,0 +1,135 @@
+"""Strip profiles across the gradient direction y, from dumped grains (Figs. 1d, 6, 7).
+
+The layer is cut into strips of width ~0.5 d (as in the paper). Each grain contributes to a
+strip in proportion to the exact area of its disc inside that strip, so the solid fraction
+phi(y) is exact (the strips' disc areas add up to the total disc area) and v_x, F_xy, F_yx are
+area-weighted means over the grains crossing each strip.
+
+In a Lees-Edwards box whose height changes under pressure control, the strips are a fixed
+number of equal slices of the current height, reported at their mean position.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from MDAnalysis.analysis.base import AnalysisBase
+from MDAnalysis.analysis.results import ResultsGroup
+
+from ..errors import InputError
+from .kinematics import velocity_gradient
+from .neighbours import check_trajectory_shear_rate, resolve_shear_rate, triangulate
+
+def area_below(height, centre, radius):
+    """Area of a disc (centre, radius) below the line y = height (vectorised)."""
+    h = np.clip(height - (centre - radius), 0.0, 2 * radius)
+    return radius**2 * np.arccos(1 - h / radius) - (radius - h) * np.sqrt(np.maximum(2 * radius * h - h**2, 0))
+
+
+def strip_areas(y, radius, height, strips, periodic):
+    """(n_grains, k) areas of each disc in the k strips it may cross, and those strips' indices.
+
+    ``y`` is measured from the bottom of the layer. Across a periodic seam the strip indices
+    wrap; in a walled layer, area outside [0, height] is dropped.
+    """
+    width = height / strips
+    first = np.floor((y - radius) / width).astype(np.int64)
+    # Enough strip edges for the largest disc; area above the last edge goes to the last strip.
+    k = first[:, None] + np.arange(int(np.ceil(2 * radius.max() / width)) + 2)
+    below = area_below(k * width, y[:, None], radius[:, None])
+    areas = np.diff(np.concatenate([below, np.pi * radius[:, None] ** 2 * np.ones((len(y), 1))], axis=1), axis=1)
+    index = k if periodic else np.clip(k, -1, strips)
+    if periodic:
+        index = np.mod(index, strips)
+    else:
+        areas = np.where((index >= 0) & (index < strips), areas, 0.0)
+        index = np.clip(index, 0, strips - 1)
+    return areas, index
+
+
+class StripProfiles(AnalysisBase):
+    """Strip profiles of phi, v_x, the shear rate F_xy, F_yx and the vorticity across y.
+
+    Parameters
+    ----------
+    atomgroup : MDAnalysis.AtomGroup
+        The flowing grains (leave wall grains out).
+    width : float
+        Target strip width in d (0.5 in the paper); the strips slice the layer height equally.
+    shear_rate : float, optional
+        Lees-Edwards shear rate (needed for a tilted periodic box); defaults to the reader's.
+
+    Results
+    -------
+    per_frame : dict of (n_frames, n_strips) arrays: phi, vx, F_xy, F_yx
+    profile : pandas.DataFrame with columns y, phi, vx, shear_rate, F_yx, vorticity: the
+        frame average (shear_rate is F_xy, as in Fig. 1d of the paper).
+    """
+
+    _analysis_algorithm_is_parallelizable = True
+
+    @classmethod
+    def get_supported_backends(cls):
+        return ("serial", "multiprocessing", "dask")
+
+    def __init__(self, atomgroup, width=0.5, shear_rate=None, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        if not np.isfinite(width) or width < 0.4:
+            raise InputError(f"width: strips must be at least 0.4 d wide, got {width!r}")
+        self._ag = atomgroup
+        self.width = float(width)
+        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
+        ts = atomgroup.universe.trajectory.ts
+        if "radius" not in ts.data:
+            raise InputError("atomgroup: strip profiles need grain radii (dump column radius)")
+        self.strips = max(1, int(round(self._height(ts) / self.width)))
+
+    @staticmethod
+    def _height(ts):
+        return float(ts.data["box"][1][1])
+
+    def _get_aggregator(self):
+        return ResultsGroup(lookup={"per_frame": ResultsGroup.flatten_sequence, "heights": ResultsGroup.ndarray_hstack})
+
+    def _prepare(self):
+        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+        self.results.per_frame = []
+        self.results.heights = np.empty(self.n_frames)
+
+    def _single_frame(self):
+        tri = triangulate(self._ag, self.shear_rate)
+        F = velocity_gradient(tri)
+        n = tri.n
+        y, vx = tri.points[:n, 1], tri.velocities[:n, 0]
+        radius = self._ts.data["radius"][self._ag.ix]
+        height = self._height(self._ts)
+        areas, index = strip_areas(y, radius, height, self.strips, periodic=tri.periodic[1])
+        flat = index.ravel()
+
+        def weighted(values):
+            return np.bincount(flat, weights=(areas * values[:, None]).ravel(), minlength=self.strips)
+
+        area = np.bincount(flat, weights=areas.ravel(), minlength=self.strips)
+        fxy, fyx = np.nan_to_num(F[:, 0, 1]), np.nan_to_num(F[:, 1, 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frame = {
+                "phi": area / (height / self.strips * tri.lx),
+                "vx": weighted(vx) / area,
+                "F_xy": weighted(fxy) / area,
+                "F_yx": weighted(fyx) / area,
+            }
+        self.results.per_frame.append(frame)
+        self.results.heights[self._frame_index] = height
+
+    def _conclude(self):
+        frames = self.results.per_frame
+        self.results.per_frame = {q: np.array([f[q] for f in frames]) for q in ("phi", "vx", "F_xy", "F_yx")}
+        mean = {q: np.nanmean(a, axis=0) for q, a in self.results.per_frame.items()}
+        height = float(np.mean(self.results.heights))
+        self.results.profile = pd.DataFrame({
+            "y": (np.arange(self.strips) + 0.5) * height / self.strips,
+            "phi": mean["phi"],
+            "vx": mean["vx"],
+            "shear_rate": mean["F_xy"],
+            "F_yx": mean["F_yx"],
+            "vorticity": 0.5 * (mean["F_xy"] - mean["F_yx"]),
+        })

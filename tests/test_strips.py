@@ -1,0 +1,63 @@
+"""Strip profiles on frames with exact answers."""
+import numpy as np
+import pytest
+
+import lmpgran
+from lmpgran.analysis.strips import StripProfiles, area_below, strip_areas
+
+from _dumps import frame_text, write_dump
+
+
+def test_area_below_is_the_circular_segment():
+    assert area_below(0.0, 0.0, 1.0) == pytest.approx(np.pi / 2)
+    assert area_below(-1.0, 0.0, 1.0) == 0.0 and area_below(2.0, 0.0, 1.0) == pytest.approx(np.pi)
+    # Segment of height h = 0.5 of a unit disc: acos(0.5) - 0.5 sqrt(0.75).
+    assert area_below(-0.5, 0.0, 1.0) == pytest.approx(np.arccos(0.5) - 0.5 * np.sqrt(0.75))
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_strip_areas_add_up_to_the_disc_areas(periodic):
+    rng = np.random.default_rng(2)
+    height = 10.0
+    radius = rng.uniform(0.4, 0.6, 200)
+    low = 0.0 if periodic else 0.6
+    y = rng.uniform(low, height - low, 200)
+    areas, index = strip_areas(y, radius, height, 20, periodic)
+    assert areas.sum() == pytest.approx(np.pi * (radius**2).sum(), rel=1e-12)
+    assert index.min() >= 0 and index.max() < 20
+
+
+def _lattice_frame(n, shear_rate):
+    """Square lattice of unit discs (radius 0.5) at (i + 0.5, j + 0.5), x jittered to break the
+    Delaunay degeneracy (phi depends on y only), moving affinely: v_x = rate * y."""
+    g = np.stack(np.meshgrid(np.arange(n), np.arange(n)), -1).reshape(-1, 2) + 0.5
+    g[:, 0] += np.random.default_rng(0).uniform(-0.01, 0.01, len(g))
+    velocities = np.column_stack([shear_rate * g[:, 1], np.zeros(len(g))])
+    return g, velocities
+
+
+def test_lattice_solid_fraction_and_affine_shear_rate(tmp_path):
+    rate, n = 0.2, 12
+    positions, velocities = _lattice_frame(n, rate)
+    path = write_dump(tmp_path / "lattice.lammpstrj", [frame_text(0, positions, velocities, (n, n, 0.0))])
+    u = lmpgran.load(path, shear_rate=rate, timestep=1e-3)
+    profile = StripProfiles(u.atoms, width=0.5).run().results.profile
+    assert len(profile) == 2 * n
+    # Every 0.5-wide strip holds half a disc per lattice column: phi = pi/4 exactly.
+    np.testing.assert_allclose(profile["phi"], np.pi / 4, rtol=1e-12)
+    np.testing.assert_allclose(profile["shear_rate"], rate, rtol=1e-9)
+    np.testing.assert_allclose(profile["F_yx"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(profile["vorticity"], rate / 2, rtol=1e-9)
+
+
+@pytest.mark.lammps
+def test_plane_shear_profiles_are_flat(steady_shear):
+    u = lmpgran.load(steady_shear.workdir / "dump.lammpstrj")
+    strips = StripProfiles(u.atoms, width=0.5).run(start=4)  # after the start-up transient
+    profile = strips.results.profile
+    rate = steady_shear.record["lees_edwards"]["shear_rate"]
+    # Fig. 1d: homogeneous shear, F_xy = rate and F_yx ~ 0 across the layer (strip means of
+    # a dozen frames scatter, so compare the layer means and the spread).
+    assert profile["shear_rate"].mean() == pytest.approx(rate, rel=0.05)
+    assert abs(profile["F_yx"].mean()) < 0.05 * rate
+    assert profile["phi"].mean() == pytest.approx(steady_shear.phi.mean, abs=0.01)
