@@ -15,7 +15,17 @@ import jinja2
 
 from . import __version__
 from .errors import InputError
-from .scenes import Material, PlaneShear
+from .scenes import (
+    PROFILE_BIN,
+    PROFILE_SUBSTRIPS,
+    WALL_GRAIN_DIAMETER,
+    Material,
+    PlaneShear,
+    Poiseuille,
+    Scene,
+    ShearWithGravity,
+)
+from .walls import wall_layout
 
 DECK_NAME = "deck.lmp"
 PACKING_DATA = "packing.data"
@@ -88,34 +98,64 @@ def contact_commands(material: Material, timestep: float) -> str:
     return _render("_contacts.j2", **context) + "\n" + _render("_discs.j2", **context)
 
 
-def render_deck(scene: PlaneShear, *, packing: str = PACKING_DATA, restart: str | None = None) -> Deck:
-    """Render the standalone LAMMPS deck of a plane-shear scene.
+def _plane_shear_context(scene: PlaneShear) -> dict:
+    return dict(
+        rate=scene.rate,
+        dump_every=scene.dump_every,
+        gain=SHEAR_GAIN,
+        max_rate=SHEAR_MAX_RATE,
+    )
+
+
+def _wall_context(scene: ShearWithGravity | Poiseuille) -> dict:
+    layout = wall_layout(scene)
+    return dict(
+        layout=layout,
+        # Each top-wall grain's share of the wall's total push -P_w * L_x.
+        push=-scene.wall_pressure * scene.width / layout.top_grains,
+        wall_grain_mass=scene.material.disc_mass(WALL_GRAIN_DIAMETER),
+        profile_every=scene.profile_every,
+        dump_every=scene.dump_every,
+        strip=PROFILE_BIN,
+        fine_bin=PROFILE_BIN / PROFILE_SUBSTRIPS,
+    )
+
+
+#: Each scene's template and the context it needs beyond what every deck has.
+_DECKS = {
+    PlaneShear: ("plane_shear.lmp.j2", _plane_shear_context),
+    ShearWithGravity: ("shear_gravity.lmp.j2", _wall_context),
+    Poiseuille: ("poiseuille.lmp.j2", _wall_context),
+}
+
+
+def render_deck(scene: Scene, *, packing: str = PACKING_DATA, restart: str | None = None) -> Deck:
+    """Render the standalone LAMMPS deck of a scene.
 
     ``packing`` is the data file to start from; with ``restart`` the deck continues from a
     checkpoint instead (fresh-start commands such as the velocity ramp are left out).
     """
-    if not isinstance(scene, PlaneShear):
-        raise InputError(f"scene: expected a PlaneShear, got {type(scene).__name__}")
+    if type(scene) not in _DECKS:
+        raise InputError(f"scene: expected one of {', '.join(c.__name__ for c in _DECKS)}, "
+                         f"got {type(scene).__name__}")
+    template, scene_context = _DECKS[type(scene)]
     context = dict(
         scene=scene,
         m=scene.material,
-        rate=scene.rate,
         timestep=scene.timestep,
         steps=scene.steps,
         thermo_every=scene.thermo_every,
-        dump_every=scene.dump_every,
         checkpoint_every=scene.checkpoint_every,
         skin=SKIN,
-        gain=SHEAR_GAIN,
-        max_rate=SHEAR_MAX_RATE,
         fresh=restart is None,
         packing=safe_file_name(packing, "packing"),
         restart=None if restart is None else safe_file_name(restart, "restart"),
         deck_name=DECK_NAME,
+        **scene_context(scene),
     )
     return Deck(
-        text=_render("plane_shear.lmp.j2", run_section=True, **context),
-        setup=_render("plane_shear.lmp.j2", run_section=False, **context),
+        text=_render(template, run_section=True, **context),
+        setup=_render(template, run_section=False, **context),
         steps=scene.steps,
     )
 

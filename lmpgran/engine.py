@@ -4,16 +4,26 @@ A run directory holds everything about one run::
 
     scene.json        the scene (what was asked)
     deck.lmp          the standalone deck (``lmp -in deck.lmp`` runs it unchanged)
-    packing.data      the prepared packing the deck starts from
-    thermo.dat        streaming-free stresses, mu, phi per thermo interval
+    packing.data      the start configuration: a prepared packing (plane shear) or the walls
+                      and a loose start between them (wall scenes)
+    thermo.dat        per thermo interval: streaming-free stresses, mu, phi (plane shear);
+                      wall gap, mean velocity, wall forces (wall scenes)
+    profiles.dat      in-situ strip profile blocks, when a wall scene asks for them, and
+    profiles.parquet  their average over the detected steady window
     dump.lammpstrj    snapshots, when the scene asks for them
     checkpoint.[ab].restart   the last two checkpoints
     log.lammps        the LAMMPS log
     run.json          provenance and steady results, written last: a run is complete iff it
                       exists with status "complete"
 
-The run goes in chunks so that progress (in strain, with ETA) can be shown; chunks continue one
-LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one ``lmp -in`` gives.
+Each scene tells the engine what it needs: its steps and timestep, its progress variable
+(``progress_name``, ``progress_per_step``, ``progress_total``), the variable that shows a
+blow-up (``watch_variable``), its thermo columns, how to write its start configuration
+(``write_start``) and its steady results (``steady_report``, ``summary``).
+
+The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
+continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
+``lmp -in`` gives.
 """
 from __future__ import annotations
 
@@ -21,7 +31,6 @@ import argparse
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -34,9 +43,9 @@ from . import __version__
 from .decks import DECK_NAME, PACKING_DATA, render_deck
 from .errors import InputError, SimulationError
 from .lammps_env import lammps_module, mpirun_executable
-from .packing import prepare_packing
-from .scenes import PlaneShear, scene_from_dict
-from .thermo import THERMO_FILE, Estimate, read_thermo, steady_state, truncate_thermo
+from .profiles import STRIPS_FILE, read_profiles, truncate_strips
+from .scenes import Scene, scene_from_dict
+from .thermo import THERMO_FILE, Estimate, read_thermo, truncate_thermo
 
 RUN_RECORD = "run.json"
 SCENE_FILE = "scene.json"
@@ -54,6 +63,8 @@ class RunResult:
     thermo: pd.DataFrame
     steady: dict[str, Estimate]
     record: dict = field(repr=False)
+    #: Steady strip profiles (wall scenes run with profiles), else None.
+    profiles: pd.DataFrame | None = field(default=None, repr=False)
 
     @property
     def mu(self) -> Estimate:
@@ -68,15 +79,7 @@ class RunResult:
         return self.steady["I"]
 
     def summary(self) -> str:
-        rec = self.record
-        return (
-            f"I   = {self.inertial_number:.4g}   (imposed {rec['scene_derived']['inertial_number']:.4g})\n"
-            f"mu  = {self.mu:.4g}\n"
-            f"phi = {self.phi:.4g}\n"
-            f"Pyy = {self.steady['Pyy']:.4g}   Pxx = {self.steady['Pxx']:.4g}\n"
-            f"wall time {rec['wall_seconds']:.1f} s, {rec['atom_steps_per_second']:.3g} atom-steps/s"
-            f" on {rec['ranks']} rank(s)"
-        )
+        return scene_from_dict(self.record["scene"]).summary(self.steady, self.record)
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
@@ -85,33 +88,19 @@ def _write_json_atomic(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def _derived(scene: PlaneShear) -> dict:
-    return {
-        "shear_rate": scene.rate,
-        "inertial_number": scene.inertial_number_value,
-        "collision_time": scene.collision_time,
-        "timestep": scene.timestep,
-        "steps": scene.steps,
-        "thermo_every": scene.thermo_every,
-        "dump_every": scene.dump_every,
-        "checkpoint_every": scene.checkpoint_every,
-    }
-
-
-def prepare_run_directory(scene: PlaneShear, workdir: str | Path, *, cache: Path | None = None) -> Path:
-    """Write the scene, packing and standalone deck into ``workdir`` (nothing is run)."""
+def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | None = None) -> Path:
+    """Write the scene, start configuration and standalone deck into ``workdir`` (nothing is run)."""
     workdir = Path(workdir)
     if workdir.joinpath(RUN_RECORD).exists():
         raise InputError(f"workdir: {workdir} already holds a run; use resume or a new directory")
-    packing = prepare_packing(scene, cache=cache)
     workdir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(packing.data_file, workdir / PACKING_DATA)
+    key = scene.write_start(workdir / PACKING_DATA, cache=cache)
     workdir.joinpath(DECK_NAME).write_text(render_deck(scene).text)
-    _write_json_atomic(workdir / SCENE_FILE, {**scene.to_dict(), "packing_key": packing.key})
+    _write_json_atomic(workdir / SCENE_FILE, {**scene.to_dict(), "packing_key": key})
     return workdir
 
 
-def read_scene(workdir: Path) -> PlaneShear:
+def read_scene(workdir: Path) -> Scene:
     path = workdir / SCENE_FILE
     if not path.exists():
         raise InputError(f"workdir: {workdir} has no {SCENE_FILE}; it is not an lmpgran run directory")
@@ -178,6 +167,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> No
         if found is not None:
             restart, step = found
             truncate_thermo(workdir / THERMO_FILE, step)
+            truncate_strips(workdir / STRIPS_FILE, step)
             truncate_dump(workdir / DUMP_FILE, step)
     deck = render_deck(scene, restart=restart)
     lammps = lammps_module()
@@ -203,7 +193,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> No
             step = int(lmp.extract_global("ntimestep"))
             _health_check(lmp, scene, natoms)
             if bar is not None:
-                bar.update(scene.rate * scene.timestep * step - bar.n)
+                bar.update(scene.progress_per_step * step - bar.n)
         wall = time.perf_counter() - started
         if bar is not None:
             bar.close()
@@ -211,6 +201,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> No
             _write_json_atomic(workdir / ".execute.json", {
                 "wall_seconds": wall,
                 "steps_run": step - start_step,
+                "atoms": natoms,
                 "ranks": lmp.extract_setting("world_size"),
                 "lammps_version": lmp.version(),
                 "resumed_from": restart,
@@ -220,30 +211,32 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> No
         os.chdir(cwd)
 
 
-def _progress_bar(scene: PlaneShear, start_step: int, enabled: bool):
+def _progress_bar(scene: Scene, start_step: int, enabled: bool):
+    """Progress in the scene's own variable (strain for plane shear, time for wall flows)."""
     if not enabled:
         return None
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=scene.strain, unit="strain", desc="shear", file=sys.stderr,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| strain {n:.2f}/{total:.2f} [{elapsed}<{remaining}]")
-    bar.update(scene.rate * scene.timestep * start_step)
+    name = scene.progress_name
+    bar = tqdm(total=scene.progress_total, unit=name, desc=scene.kind, file=sys.stderr,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| " + name + " {n:.2f}/{total:.2f} [{elapsed}<{remaining}]")
+    bar.update(scene.progress_per_step * start_step)
     return bar
 
 
-def _health_check(lmp, scene: PlaneShear, natoms: int) -> None:
+def _health_check(lmp, scene: Scene, natoms: int) -> None:
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
-    pyy = lmp.extract_variable("Pyy")
-    if not math.isfinite(pyy):
+    watched = lmp.extract_variable(scene.watch_variable)
+    if not math.isfinite(watched):
         raise SimulationError(
-            f"stress is NaN: timestep too large for E={scene.material.youngs_modulus:g} "
+            f"{scene.watch_variable} is NaN: timestep too large for E={scene.material.youngs_modulus:g} "
             f"(dt_fraction={scene.dt_fraction:g})"
         )
 
 
-def run(scene: PlaneShear, workdir: str | Path, *, resume: bool = False, progress: bool = True,
+def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bool = True,
         ranks: int = 1, cache: Path | None = None) -> RunResult:
     """Run a scene in ``workdir`` and return its steady results.
 
@@ -285,32 +278,33 @@ def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool) -> 
         raise SimulationError(f"mpirun -np {ranks} exited with status {done.returncode}; see {workdir}/log.lammps")
 
 
-def _finish(scene: PlaneShear, workdir: Path) -> RunResult:
+def _finish(scene: Scene, workdir: Path) -> RunResult:
     executed = json.loads(workdir.joinpath(".execute.json").read_text())
-    thermo = read_thermo(workdir / THERMO_FILE)
-    steady = steady_state(thermo, transient_strain=scene.transient_strain, shear_rate=scene.rate,
-                          density=scene.material.density)
+    thermo = read_thermo(workdir / THERMO_FILE, scene.thermo_columns)
+    steady, reported = scene.steady_report(thermo, workdir)
     previous = workdir / RUN_RECORD
     record = {
         "status": "complete",
         "lmpgran_version": __version__,
         "lammps_version": executed["lammps_version"],
         "scene": scene.to_dict(),
-        "scene_derived": _derived(scene),
+        "scene_derived": scene.derived(),
         "timestep": scene.timestep,
-        "lees_edwards": {"shear_rate": scene.rate, "sheared_boundary": "y"},
+        "lees_edwards": scene.lees_edwards,
         "dump": DUMP_FILE if scene.dump_every else None,
         "ranks": executed["ranks"],
         "wall_seconds": executed["wall_seconds"],
         "steps_run": executed["steps_run"],
         "resumed_from": executed["resumed_from"],
-        "atom_steps_per_second": scene.grains * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
+        "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
         "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
+        **reported,
     }
     if previous.exists():
         raise SimulationError(f"{previous} appeared while running: two runs share {workdir}")
     _write_json_atomic(previous, record)
-    return RunResult(workdir=workdir, thermo=thermo, steady=steady, record=record)
+    return RunResult(workdir=workdir, thermo=thermo, steady=steady, record=record,
+                     profiles=read_profiles(workdir))
 
 
 def result_of(workdir: str | Path) -> RunResult:
@@ -321,7 +315,9 @@ def result_of(workdir: str | Path) -> RunResult:
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
     record = json.loads(path.read_text())
     steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
-    return RunResult(workdir=workdir, thermo=read_thermo(workdir / THERMO_FILE), steady=steady, record=record)
+    columns = scene_from_dict(record["scene"]).thermo_columns
+    return RunResult(workdir=workdir, thermo=read_thermo(workdir / THERMO_FILE, columns), steady=steady,
+                     record=record, profiles=read_profiles(workdir))
 
 
 def _worker_main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,9 @@
 """Scenes: what to simulate, as validated dataclasses in dimensionless units.
 
+Three scenes, registered in SCENES by their ``kind``: ``plane-shear`` (:class:`PlaneShear`,
+Lees-Edwards), ``psg`` (:class:`ShearWithGravity`) and ``pf`` (:class:`Poiseuille`), the last
+two between rough walls with the groups of the paper's Table 1 (see ``lmpgran.presets``).
+
 Units: mean grain diameter d = 1, grain density rho = 1, reference pressure P = 1, so times are
 in d*sqrt(rho/P) and stresses (force per length, in 2D) in P. The inertial number is
 I = gamma_dot * d / sqrt(P / rho).
@@ -216,9 +220,322 @@ class PlaneShear:
         out["kind"] = self.kind
         return out
 
+    # What the engine asks of every scene (see lmpgran.engine): progress, thermo, results.
+    progress_name = "strain"
+    watch_variable = "Pyy"
 
-SCENES = {PlaneShear.kind: PlaneShear}
+    @property
+    def progress_total(self) -> float:
+        return self.strain
 
+    @property
+    def progress_per_step(self) -> float:
+        return self.rate * self.timestep
+
+    @property
+    def thermo_columns(self) -> list[str]:
+        from .thermo import THERMO_COLUMNS
+
+        return THERMO_COLUMNS
+
+    @property
+    def lees_edwards(self) -> dict | None:
+        return {"shear_rate": self.rate, "sheared_boundary": "y"}
+
+    def derived(self) -> dict:
+        return {
+            "shear_rate": self.rate,
+            "inertial_number": self.inertial_number_value,
+            "collision_time": self.collision_time,
+            "timestep": self.timestep,
+            "steps": self.steps,
+            "thermo_every": self.thermo_every,
+            "dump_every": self.dump_every,
+            "checkpoint_every": self.checkpoint_every,
+        }
+
+    def write_start(self, path: Path, *, cache: Path | None = None) -> str:
+        """Write the start configuration (a prepared, cached packing) to ``path``; return its key."""
+        import shutil
+
+        from .packing import prepare_packing
+
+        packing = prepare_packing(self, cache=cache)
+        shutil.copyfile(packing.data_file, path)
+        return packing.key
+
+    def steady_report(self, thermo, workdir: Path) -> tuple[dict, dict]:
+        """Steady estimates after the transient strain, and nothing else for run.json."""
+        from .thermo import steady_state
+
+        steady = steady_state(thermo, transient_strain=self.transient_strain, shear_rate=self.rate,
+                              density=self.material.density)
+        return steady, {}
+
+    def summary(self, steady: dict, record: dict) -> str:
+        return (
+            f"I   = {steady['I']:.4g}   (imposed {self.inertial_number_value:.4g})\n"
+            f"mu  = {steady['mu']:.4g}\n"
+            f"phi = {steady['phi']:.4g}\n"
+            f"Pyy = {steady['Pyy']:.4g}   Pxx = {steady['Pxx']:.4g}\n"
+            f"wall time {record['wall_seconds']:.1f} s, {record['atom_steps_per_second']:.3g} atom-steps/s"
+            f" on {record['ranks']} rank(s)"
+        )
+
+
+#: Solid fraction at which the flowing grains fill the nominal H x H layer (dense 2D flow), so
+#: the steady wall-to-wall gap comes out close to H.
+LAYER_SOLID_FRACTION = 0.80
+#: Wall grains have mean diameter 2d (paper, Figs. 6a and 7a), with the grains' polydispersity.
+WALL_GRAIN_DIAMETER = 2.0
+#: Two wall rows (2d each) plus a flowing layer several grains thick.
+MIN_HEIGHT = 10.0
+#: Strip width of the in-situ profiles, in d (the paper's 0.5d). LAMMPS bins grain centres in
+#: PROFILE_SUBSTRIPS finer bins per strip, so that each grain can be spread over its disc.
+PROFILE_BIN = 0.5
+PROFILE_SUBSTRIPS = 5
+#: Largest wall displacement per step, in d: beyond it a contact is crossed in a few steps.
+MAX_WALL_STEP = 1e-3
+
+
+@dataclass(frozen=True)
+class _WallFlow:
+    """Grains flowing between two rough walls in an H x H domain, periodic in x.
+
+    Walls are single rows of touching wall grains (mean diameter 2d); the bottom wall is fixed
+    and the top wall is one rigid body pressed down by ``wall_pressure`` P_w (a total force
+    P_w L_x), free in y and never rotating. Flowing grains (mean diameter d) fill the layer at
+    solid fraction ~0.8 and feel a body force m g.
+
+    The groups are Table 1's:
+      * ``height``: H/d (also the period L_x = H);
+      * ``material.youngs_modulus``: E/P_w (Table 1 gives 10^3 P_w/E);
+      * ``wall_velocity``: v_w sqrt(rho/P_w) (shear with gravity only);
+      * ``gravity_number``: rho g d / P_w. Table 1 writes it g sqrt(rho/P_w)/d, which is not
+        dimensionless as printed; rho g d / P_w is the reading that is, and the one used here.
+        It is the weight per unit length of a one-grain-thick layer over P_w (for phi = 1).
+
+    Times are in d sqrt(rho/P) (P = 1 unit of stress): ``time`` is the run length,
+    ``thermo_time`` the thermo interval, ``profile_time`` the block length of the in-situ strip
+    profiles (None: no profiles), ``dump_time`` the dump interval (None: no dump).
+    Steadiness is detected from the thermo, not assumed; ``record_strain`` is the paper's
+    recording target (the slowest reported layer shears at least this much in the steady
+    window), checked and reported by the runner.
+    """
+
+    height: float = 30.0
+    gravity_number: float = 0.019
+    wall_velocity: float | None = None
+    wall_pressure: float = 1.0
+    time: float = 1000.0
+    thermo_time: float = 1.0
+    profile_time: float | None = None
+    dump_time: float | None = None
+    checkpoint_time: float = 100.0
+    record_strain: float = 5.0
+    seed: int = 1
+    dt_fraction: float = 0.02
+    material: Material = field(default_factory=Material)
+
+    kind = "walls"
+    progress_name = "time"
+    watch_variable = "gap"
+    #: Body force direction on the flowing grains.
+    gravity_vector = (0, -1)
+
+    def __post_init__(self) -> None:
+        h = _number("height", self.height)
+        _require("height", self.height, h >= MIN_HEIGHT,
+                 f">= {MIN_HEIGHT:g} (two rows of {WALL_GRAIN_DIAMETER:g}d wall grains plus a flowing layer)")
+        _positive("wall_pressure", self.wall_pressure)
+        g = _number("gravity_number", self.gravity_number)
+        _require("gravity_number", self.gravity_number, g >= 0, ">= 0 (rho g d / P_w)")
+        self._check_wall_velocity()
+        _positive("time", self.time)
+        for name in ("thermo_time", "profile_time", "dump_time"):
+            value = getattr(self, name)
+            if value is not None or name == "thermo_time":
+                _positive(name, value)
+                _require(name, value, value <= self.time, f"<= time={self.time:g}")
+        _positive("checkpoint_time", self.checkpoint_time)
+        _positive("record_strain", self.record_strain)
+        _integer("seed", self.seed, 1)
+        f = _number("dt_fraction", self.dt_fraction)
+        fmax = 1.0 / MIN_STEPS_PER_COLLISION
+        _require("dt_fraction", self.dt_fraction, 0 < f <= fmax,
+                 f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
+        if not isinstance(self.material, Material):
+            raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
+        if self.wall_speed * self.timestep > MAX_WALL_STEP:
+            raise InputError(f"wall_velocity: {self.wall_velocity:g} moves the wall more than "
+                             f"{MAX_WALL_STEP:g}d per step at E={self.material.youngs_modulus:g}; lower it")
+        if self.steps > 2**31 - 1:
+            raise InputError(f"time: {self.time:g} needs {self.steps} steps, above LAMMPS's 2^31")
+
+    def _check_wall_velocity(self) -> None:
+        raise NotImplementedError
+
+    # Dimensional values, in d = rho = P = 1.
+    @property
+    def width(self) -> float:
+        """The period L_x (the domain is H x H)."""
+        return float(self.height)
+
+    @property
+    def wall_speed(self) -> float:
+        return 0.0 if self.wall_velocity is None else self.wall_velocity * math.sqrt(
+            self.wall_pressure / self.material.density)
+
+    @property
+    def gravity(self) -> float:
+        """g = (rho g d / P_w) P_w / (rho d)."""
+        return self.gravity_number * self.wall_pressure / self.material.density
+
+    @property
+    def flow_grains(self) -> int:
+        """Flowing grains filling H x L_x at LAYER_SOLID_FRACTION (mean disc area pi<d^2>/4)."""
+        p = self.material.polydispersity
+        mean_area = math.pi / 4 * (1 + p * p / 3)
+        return max(MIN_GRAINS, round(LAYER_SOLID_FRACTION * self.height * self.width / mean_area))
+
+    @property
+    def collision_time(self) -> float:
+        return self.material.smallest_collision_time
+
+    @property
+    def timestep(self) -> float:
+        return self.dt_fraction * self.collision_time
+
+    def steps_for(self, time: float) -> int:
+        return max(1, round(time / self.timestep))
+
+    @property
+    def steps(self) -> int:
+        return self.steps_for(self.time)
+
+    @property
+    def thermo_every(self) -> int:
+        return max(10, 10 * round(self.steps_for(self.thermo_time) / 10))
+
+    @property
+    def profile_every(self) -> int | None:
+        # Whole thermo intervals, so profile blocks and thermo rows share their ends.
+        if self.profile_time is None:
+            return None
+        return self.thermo_every * max(1, round(self.steps_for(self.profile_time) / self.thermo_every))
+
+    @property
+    def dump_every(self) -> int | None:
+        return None if self.dump_time is None else self.steps_for(self.dump_time)
+
+    @property
+    def checkpoint_every(self) -> int:
+        # Whole profile blocks (or thermo intervals), so a resumed run continues both cleanly.
+        unit = self.profile_every or self.thermo_every
+        return unit * max(1, round(self.steps_for(self.checkpoint_time) / unit))
+
+    def to_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        out["kind"] = self.kind
+        return out
+
+    # What the engine asks of every scene.
+    @property
+    def progress_total(self) -> float:
+        return self.time
+
+    @property
+    def progress_per_step(self) -> float:
+        return self.timestep
+
+    @property
+    def thermo_columns(self) -> list[str]:
+        from .profiles import WALL_THERMO_COLUMNS
+
+        return WALL_THERMO_COLUMNS
+
+    lees_edwards = None
+
+    def derived(self) -> dict:
+        from .walls import wall_layout
+
+        layout = wall_layout(self)
+        return {
+            "width": self.width,
+            "wall_speed": self.wall_speed,
+            "gravity": self.gravity,
+            "flow_grains": self.flow_grains,
+            "wall_grains": {"bottom": layout.bottom_grains, "top": layout.top_grains},
+            "flow_weight_per_length": layout.flow_mass * self.gravity / self.width,
+            "collision_time": self.collision_time,
+            "timestep": self.timestep,
+            "steps": self.steps,
+            "thermo_every": self.thermo_every,
+            "profile_every": self.profile_every,
+            "dump_every": self.dump_every,
+            "checkpoint_every": self.checkpoint_every,
+        }
+
+    def write_start(self, path: Path, *, cache: Path | None = None) -> str:
+        """Write the walls and a loose start of the flowing grains to ``path`` (cheap, not cached)."""
+        from .walls import write_start
+
+        return write_start(self, path)
+
+    def steady_report(self, thermo, workdir: Path) -> tuple[dict, dict]:
+        from .profiles import wall_report
+
+        return wall_report(self, thermo, workdir)
+
+    def summary(self, steady: dict, record: dict) -> str:
+        from .profiles import wall_summary
+
+        return wall_summary(self, steady, record)
+
+
+@dataclass(frozen=True)
+class ShearWithGravity(_WallFlow):
+    """Plane shear with gravity (PSG): the top wall slides at v_w; gravity along -y.
+
+    Defaults are Table 1's psg-30-a row (10^3 P_w/E = 0.4, so E = 2500 P_w).
+    """
+
+    wall_velocity: float | None = 0.316
+    material: Material = field(default_factory=lambda: Material(youngs_modulus=2500.0))
+
+    kind = "psg"
+    gravity_vector = (0, -1)
+
+    def _check_wall_velocity(self) -> None:
+        if self.wall_velocity is None:
+            raise InputError("wall_velocity: plane shear with gravity needs v_w sqrt(rho/P_w) > 0")
+        _positive("wall_velocity", self.wall_velocity)
+
+
+@dataclass(frozen=True)
+class Poiseuille(_WallFlow):
+    """Poiseuille flow (PF): both walls held at zero x velocity; gravity along +x.
+
+    Defaults are Table 1's pf-40-b row (10^3 P_w/E = 1, so E = 1000 P_w).
+    """
+
+    height: float = 40.0
+    gravity_number: float = 0.024
+
+    kind = "pf"
+    gravity_vector = (1, 0)
+
+    def _check_wall_velocity(self) -> None:
+        if self.wall_velocity is not None:
+            raise InputError(f"wall_velocity: Poiseuille walls are held at zero x velocity; "
+                             f"leave it unset, got {self.wall_velocity!r}")
+        _require("gravity_number", self.gravity_number, self.gravity_number > 0,
+                 "> 0 (gravity drives Poiseuille flow)")
+
+
+Scene = PlaneShear | ShearWithGravity | Poiseuille
+
+SCENES = {cls.kind: cls for cls in (PlaneShear, ShearWithGravity, Poiseuille)}
 
 def _build(cls, data: dict, where: str):
     names = {f.name for f in dataclasses.fields(cls)}
@@ -228,21 +545,28 @@ def _build(cls, data: dict, where: str):
     return cls(**data)
 
 
-def scene_from_dict(data: dict, where: str = "scene") -> PlaneShear:
-    """Build a scene from a plain mapping (a TOML table): ``kind`` picks the scene class."""
+def scene_from_dict(data: dict, where: str = "scene") -> Scene:
+    """Build a scene from a plain mapping (a TOML table): ``kind`` picks the scene class.
+
+    A ``material`` table changes only the keys it gives, on the scene's own default material
+    (E = 2500 P for shear with gravity, as in Table 1; the paper's plane-shear E = 1000 P otherwise).
+    """
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a table of scene parameters")
     data = dict(data)
     kind = data.pop("kind", PlaneShear.kind)
     if kind not in SCENES:
         raise InputError(f"{where}.kind: unknown scene {kind!r}; allowed: {', '.join(SCENES)}")
+    cls = SCENES[kind]
     material = data.pop("material", {})
     if not isinstance(material, dict):
         raise InputError(f"{where}.material: expected a table")
-    return _build(SCENES[kind], {**data, "material": _build(Material, material, f"{where}.material")}, where)
+    default = next(f for f in dataclasses.fields(cls) if f.name == "material").default_factory()
+    given = _build(Material, {**dataclasses.asdict(default), **material}, f"{where}.material")
+    return _build(cls, {**data, "material": given}, where)
 
 
-def load_scene(path: str | Path) -> PlaneShear:
+def load_scene(path: str | Path) -> Scene:
     """Read a scene from a TOML file."""
     path = Path(path)
     try:

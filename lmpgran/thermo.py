@@ -12,12 +12,15 @@ THERMO_FILE = "thermo.dat"
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
 
 
-def read_thermo(path: str | Path) -> pd.DataFrame:
-    """Read a ``fix ave/time`` thermo file; rows repeated by a resumed run are dropped."""
+def read_thermo(path: str | Path, columns: list[str] = THERMO_COLUMNS) -> pd.DataFrame:
+    """Read a ``fix ave/time`` thermo file; rows repeated by a resumed run are dropped.
+
+    ``columns`` name the file's columns (a scene's ``thermo_columns``; plane shear's by default).
+    """
     path = Path(path)
     if not path.exists():
-        return pd.DataFrame(columns=THERMO_COLUMNS)
-    table = pd.read_csv(path, sep=r"\s+", comment="#", header=None, names=THERMO_COLUMNS)
+        return pd.DataFrame(columns=columns)
+    table = pd.read_csv(path, sep=r"\s+", comment="#", header=None, names=columns)
     table = table.apply(pd.to_numeric, errors="coerce").dropna()
     table["step"] = table["step"].astype(np.int64)
     return table.drop_duplicates("step", keep="first").sort_values("step").reset_index(drop=True)

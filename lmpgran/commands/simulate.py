@@ -1,4 +1,8 @@
-"""`lmpgran run`, `lmpgran deck` and `lmpgran demo`: scenes to decks to runs."""
+"""`lmpgran run`, `lmpgran deck` and `lmpgran demo`: scenes to decks to runs.
+
+A scene is ``plane-shear`` (with flags), a Table 1 preset such as ``psg-60-a`` (``--quick`` for
+its scaled-down variant; see ``lmpgran presets``), or a scene TOML file of any ``kind``.
+"""
 from __future__ import annotations
 
 import hashlib
@@ -10,7 +14,8 @@ from pathlib import Path
 from ..decks import render_deck
 from ..engine import resume, run
 from ..errors import InputError
-from ..scenes import Material, PlaneShear, load_scene
+from ..presets import PRESETS, preset
+from ..scenes import Material, PlaneShear, Scene, load_scene
 
 # CLI flag -> (scene field, type). Material flags go into the Material.
 SCENE_FLAGS = {
@@ -43,7 +48,9 @@ def _convert(flag: str, text: str, kind: type):
 
 
 def _add_scene_arguments(p) -> None:
-    p.add_argument("scene", help="'plane-shear', or a scene TOML file")
+    p.add_argument("scene", help="'plane-shear', a Table 1 preset (see 'lmpgran presets'), or a scene TOML file")
+    p.add_argument("--quick", action="store_true",
+                   help="with a preset: its scaled-down variant (H = 20d, shorter run)")
     g = p.add_argument_group("plane shear")
     for flag in SCENE_FLAGS:
         g.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
@@ -52,9 +59,16 @@ def _add_scene_arguments(p) -> None:
         m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
 
 
-def scene_from_args(args) -> PlaneShear:
+def scene_from_args(args) -> Scene:
     given = {f: getattr(args, f) for f in SCENE_FLAGS if getattr(args, f) is not None}
     material = {f: getattr(args, f) for f in MATERIAL_FLAGS if getattr(args, f) is not None}
+    if args.quick and args.scene not in PRESETS:
+        raise InputError(f"--quick: only for Table 1 presets ({', '.join(PRESETS)}), not {args.scene!r}")
+    if args.scene in PRESETS:
+        if given or material:
+            raise InputError(f"scene: flags cannot be combined with the preset {args.scene}; "
+                             "write a scene file instead")
+        return preset(args.scene, quick=args.quick)
     if args.scene == PlaneShear.kind:
         fields = {SCENE_FLAGS[f][0]: _convert(f, v, SCENE_FLAGS[f][1]) for f, v in given.items()}
         mat = {MATERIAL_FLAGS[f][0]: _convert(f, v, MATERIAL_FLAGS[f][1]) for f, v in material.items()}
@@ -63,17 +77,34 @@ def scene_from_args(args) -> PlaneShear:
         if given or material:
             raise InputError("scene: flags cannot be combined with a scene file; edit the file instead")
         return load_scene(args.scene)
-    raise InputError(f"scene: unknown scene {args.scene!r}; allowed: plane-shear, or a .toml scene file")
+    raise InputError(f"scene: unknown scene {args.scene!r}; allowed: plane-shear, a preset "
+                     f"({', '.join(PRESETS)}), or a .toml scene file")
 
 
-def default_run_directory(scene: PlaneShear) -> Path:
-    """runs/<kind>-I<I>-N<grains>-<hash of all parameters>: one directory per state point."""
+def default_run_directory(scene: Scene) -> Path:
+    """runs/<kind>-<state point>-<hash of all parameters>: one directory per scene.
+
+    The state point is I and N for plane shear, H for the wall flows.
+    """
     digest = hashlib.sha256(json.dumps(scene.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
-    return Path("runs") / f"{scene.kind}-I{scene.inertial_number_value:g}-N{scene.grains}-{digest}"
+    if isinstance(scene, PlaneShear):
+        return Path("runs") / f"{scene.kind}-I{scene.inertial_number_value:g}-N{scene.grains}-{digest}"
+    return Path("runs") / f"{scene.kind}-H{scene.height:g}-{digest}"
+
+
+def describe(scene: Scene) -> str:
+    """One line saying what will run."""
+    if isinstance(scene, PlaneShear):
+        return (f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
+                f"strain {scene.strain:g}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
+    drive = (f"v_w = {scene.wall_velocity:g}, " if scene.wall_velocity is not None else "")
+    return (f"{scene.kind}: H = {scene.height:g}, {scene.flow_grains} grains, {drive}"
+            f"rho g d/P_w = {scene.gravity_number:g}, time {scene.time:g}, "
+            f"dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="run a scene in-process (serial or MPI) and print steady mu, phi, I")
+    p = subparsers.add_parser("run", help="run a scene or preset in-process (serial or MPI) and print its steady results")
     _add_scene_arguments(p)
     p.add_argument("--out", type=Path, help="run directory (default: runs/<scene>-<hash>)")
     p.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks (runs under mpirun)")
@@ -109,8 +140,7 @@ def _run(args) -> int:
     scene = scene_from_args(args)
     ranks = _ranks(args.ranks)
     workdir = args.out or default_run_directory(scene)
-    print(f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
-          f"strain {scene.strain:g}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c -> {workdir}")
+    print(f"{describe(scene)} -> {workdir}")
     result = run(scene, workdir, progress=not args.no_progress, ranks=ranks)
     print(result.summary())
     return 0

@@ -1,0 +1,191 @@
+"""Speed against error: what each numerical knob of a plane-shear run costs and what it changes.
+
+Each study runs the same plane shear (same packing, same seed) at several settings of one knob,
+on this machine in one go, and tabulates the cost (atom-steps, wall seconds) against the change
+of the steady mu and phi from a reference setting, with the statistical error bars of both so
+that a shift is only called real when it exceeds twice their combined error.
+
+The studies are pure functions of an output directory and a size preset; finished runs are
+reused (``run(..., resume=True)``), so a study interrupted half-way continues where it stopped.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .engine import RunResult, run
+from .scenes import Material, PlaneShear
+from .thermo import block_average
+
+
+@dataclass(frozen=True)
+class AccuracyPreset:
+    """Sizes of the accuracy studies. ``quick`` fits a 2-core machine in minutes."""
+
+    grains: int
+    timestep_fractions: tuple[float, ...]
+    reference_fraction: float
+    inertial_numbers: tuple[float, ...]
+    strain: dict  # inertial number -> strain
+    sizes: tuple[int, ...]
+    size_strain: float
+    contact_strain: float
+
+
+QUICK = AccuracyPreset(
+    grains=500,
+    timestep_fractions=(1 / 10, 1 / 20, 1 / 50, 1 / 100),
+    reference_fraction=1 / 200,
+    inertial_numbers=(0.1, 0.01),
+    strain={0.1: 4.0, 0.01: 2.0},
+    sizes=(900, 2500, 10_000),
+    size_strain=3.0,
+    contact_strain=4.0,
+)
+FULL = AccuracyPreset(
+    grains=2500,
+    timestep_fractions=(1 / 10, 1 / 20, 1 / 50, 1 / 100),
+    reference_fraction=1 / 200,
+    inertial_numbers=(0.1, 0.01),
+    strain={0.1: 20.0, 0.01: 10.0},
+    sizes=(900, 2500, 10_000),
+    size_strain=20.0,
+    contact_strain=20.0,
+)
+
+
+def _transient(strain: float) -> float:
+    return min(1.0, strain / 4)
+
+
+def _row(result: RunResult, **knob) -> dict:
+    rec = result.record
+    return {
+        **knob,
+        "atom_steps": rec["steps_run"] * rec["scene"]["grains"],
+        "wall_s": rec["wall_seconds"],
+        "mu": result.mu.mean,
+        "mu_err": result.mu.error,
+        "phi": result.phi.mean,
+        "phi_err": result.phi.error,
+    }
+
+
+def _compare(table: pd.DataFrame, reference: pd.Series) -> pd.DataFrame:
+    """Add shifts from the reference row and whether they exceed twice the combined error."""
+    table = table.copy()
+    for q in ("mu", "phi"):
+        shift = table[q] - reference[q]
+        sigma = np.hypot(table[f"{q}_err"], reference[f"{q}_err"])
+        table[f"d{q}_rel"] = shift / reference[q]
+        table[f"d{q}_significant"] = np.abs(shift) > 2 * sigma
+    table["cost_ratio"] = table["atom_steps"] / reference["atom_steps"]
+    return table
+
+
+def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
+                   progress: bool = False) -> pd.DataFrame:
+    """Steady mu and phi against the timestep (fraction of the collision time), per I."""
+    rows = []
+    for inertial in preset.inertial_numbers:
+        strain = preset.strain[inertial]
+        for fraction in (*preset.timestep_fractions, preset.reference_fraction):
+            scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
+                               transient_strain=_transient(strain), dt_fraction=fraction,
+                               checkpoint_strain=strain)
+            result = run(scene, out / f"timestep-I{inertial:g}-tc{1 / fraction:.0f}", resume=True,
+                         ranks=ranks, progress=progress)
+            rows.append(_row(result, I=inertial, dt_fraction=fraction,
+                             reference=fraction == preset.reference_fraction))
+    table = pd.DataFrame(rows)
+    parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
+    return pd.concat(parts, ignore_index=True)
+
+
+def contact_law_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
+                      progress: bool = False) -> pd.DataFrame:
+    """`pair granular` (exact e for every pair) against `gran/hooke/history` (mass-scaled damping)."""
+    rows = []
+    for inertial in preset.inertial_numbers:
+        strain = preset.contact_strain if inertial >= 0.05 else preset.strain[inertial]
+        for law in ("granular", "hooke/history"):
+            scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
+                               transient_strain=_transient(strain), checkpoint_strain=strain,
+                               material=Material(contact_law=law))
+            result = run(scene, out / f"contact-I{inertial:g}-{law.replace('/', '-')}", resume=True,
+                         ranks=ranks, progress=progress)
+            rows.append(_row(result, I=inertial, contact_law=law, reference=law == "granular"))
+    table = pd.DataFrame(rows)
+    parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
+    return pd.concat(parts, ignore_index=True)
+
+
+def size_runs(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progress: bool = False,
+              dump_strain: float | None = 0.25) -> list[RunResult]:
+    """Plane shear at I = 0.1 for each system size (dumped, for the cluster-size shift)."""
+    results = []
+    for grains in preset.sizes:
+        scene = PlaneShear(grains=grains, inertial_number=0.1, strain=preset.size_strain,
+                           transient_strain=_transient(preset.size_strain), dump_strain=dump_strain,
+                           checkpoint_strain=preset.size_strain)
+        results.append(run(scene, out / f"size-N{grains}", resume=True, ranks=ranks, progress=progress))
+    return results
+
+
+def size_study(results: list[RunResult]) -> pd.DataFrame:
+    """mu and its error bar against N; the largest system is the reference."""
+    table = pd.DataFrame([_row(r, grains=r.record["scene"]["grains"]) for r in results])
+    table["reference"] = table["grains"] == table["grains"].max()
+    return _compare(table, table[table["reference"]].iloc[0])
+
+
+def sampling_study(result: RunResult, fractions=(1 / 8, 1 / 4, 1 / 2, 1.0)) -> pd.DataFrame:
+    """The error bar of mu against the length of the steady sampling window of one run."""
+    scene = result.record["scene"]
+    steady = result.thermo[result.thermo["strain"] >= scene["transient_strain"]]
+    span = scene["strain"] - scene["transient_strain"]
+    rows = []
+    for fraction in fractions:
+        window = steady.iloc[: max(2, int(round(len(steady) * fraction)))]
+        mu = block_average(window["mu"].to_numpy())
+        rows.append({"window_strain": span * fraction, "samples": len(window), "mu": mu.mean,
+                     "mu_err": mu.error, "mu_err_rel": mu.error / mu.mean})
+    table = pd.DataFrame(rows)
+    # Independent blocks: the error bar falls as window^-1/2; the fitted exponent checks it.
+    slope = np.polyfit(np.log(table["window_strain"]), np.log(table["mu_err"]), 1)[0]
+    table.attrs["error_exponent"] = float(slope)
+    return table
+
+
+def cheapest_within(table: pd.DataFrame, knob: str, tolerance: float, quantity: str = "mu") -> dict:
+    """The cheapest setting whose shift of ``quantity`` stays within ``tolerance`` (relative).
+
+    A shift smaller than the run's own error bar cannot be told from zero: those settings are
+    reported as 'within tolerance at the resolution of this study' and flagged unresolved.
+    """
+    rel = table[f"d{quantity}_rel"].abs()
+    resolution = (table[f"{quantity}_err"] / table[quantity]).max()
+    ok = table[(rel <= tolerance) | ~table[f"d{quantity}_significant"]]
+    best = ok.sort_values("atom_steps").iloc[0]
+    return {
+        "knob": knob,
+        "setting": best[knob],
+        "shift": float(best[f"d{quantity}_rel"]),
+        "tolerance": tolerance,
+        "resolved": bool(resolution <= tolerance),
+        "resolution": float(resolution),
+    }
+
+
+def format_fraction(fraction: float) -> str:
+    return f"t_c/{round(1 / fraction)}" if not math.isclose(fraction, 0) else "0"
+
+
+__all__ = [
+    "QUICK", "FULL", "AccuracyPreset", "timestep_study", "contact_law_study", "size_runs", "size_study",
+    "sampling_study", "cheapest_within", "format_fraction",
+]

@@ -1,0 +1,196 @@
+"""`lmpgran study ...`: run a study file locally, submit it to Slurm (or write PBS scripts),
+follow it, and collect its results. See docs/hpc.md."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("study", help="run, submit, follow and collect a study (workflows/*.toml)")
+    sub = p.add_subparsers(dest="study_command", metavar="ACTION", required=True)
+
+    def action(name: str, help: str, func, *, study: bool = True):
+        a = sub.add_parser(name, help=help)
+        if study:
+            a.add_argument("file", type=Path, help="a study file (workflows/*.toml) or a submission's jobs.json")
+            a.add_argument("--root", type=Path, help="where the study's jobs live (default: studies/<name>)")
+        a.set_defaults(func=func)
+        return a
+
+    r = action("run", "run every unfinished job on this machine, in a process pool", _run)
+    r.add_argument("--local", action="store_true", required=True, help="run here (for a cluster: study submit)")
+    r.add_argument("--jobs", type=int, metavar="K", help="jobs at once (default: cores / --np)")
+    r.add_argument("--np", dest="ranks", type=int, default=1, metavar="R", help="MPI ranks per job")
+    r.add_argument("--no-progress", action="store_true")
+
+    s = action("submit", "write the batch scripts and queue them (sims array -> analysis -> aggregation)",
+               _submit)
+    s.add_argument("--scheduler", choices=["slurm", "pbs"], default="slurm")
+    s.add_argument("--partition")
+    s.add_argument("--account")
+    s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
+                                  "(default: twice the estimate of the longest job)")
+    s.add_argument("--nodes", type=int)
+    s.add_argument("--ntasks", type=int, help="MPI ranks per simulation")
+    s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
+                   help="module to load in every job (repeatable)")
+    s.add_argument("--lammps-cmd", metavar="CMD",
+                   help="run the standalone deck with the site's LAMMPS, e.g. 'srun lmp'")
+    s.add_argument("--launcher", metavar="CMD",
+                   help="run lmpgran's in-process runner under CMD (default with --ntasks > 1: 'srun --mpi=pmi2')")
+    s.add_argument("--python", default=sys.executable, help="python with lmpgran, as seen on the nodes")
+    s.add_argument("--max-parallel", type=int, metavar="N", help="array tasks running at once")
+    s.add_argument("--rate", type=float, help="atom-steps/s per core for the time estimate")
+    s.add_argument("--dry-run", action="store_true", help="print the scripts; write and queue nothing")
+
+    st = action("status", "done, running, failed and pending jobs; the log tail of failed ones", _status)
+    st.add_argument("--lines", type=int, default=8, help="log lines shown per failed job")
+
+    action("collect", "merge the jobs' results into tables (results/<kind>.csv) and figures", _collect)
+    action("analyze", "run the analysis steps of every finished job", _analyze)
+
+    e = action("estimate", "predicted core-hours per job from scene sizes and measured atom-steps/s",
+               _estimate)
+    e.add_argument("--rate", type=float, help="atom-steps/s per core (default: measured here)")
+    e.add_argument("--cores", type=int, default=1, help="also print the wall time on this many cores")
+
+    t = action("task", "run one job (what each batch array task calls)", _task)
+    t.add_argument("index", help="the job's index in the study (or its hash)")
+    t.add_argument("--lammps-cmd", metavar="CMD")
+    t.add_argument("--launcher", metavar="CMD")
+    t.add_argument("--np", dest="ranks", type=int, default=1)
+
+
+def _open(args):
+    from ..study import open_study
+
+    return open_study(args.file, args.root)
+
+
+def _run(args) -> int:
+    from ..study import run_local
+
+    study = _open(args)
+    failed = run_local(study, workers=args.jobs, ranks=args.ranks, progress=not args.no_progress)
+    print(f"{study.name}: {len(study.jobs) - len(failed)} of {len(study.jobs)} jobs done; "
+          f"tables in {study.root / 'results'}")
+    for label, error in failed.items():
+        print(f"  failed: {label}: {error}")
+    return 3 if failed else 0
+
+
+def _submit(args) -> int:
+    from ..hpc import BatchOptions, new_submission_dir, render, submit
+    from ..study import ATOM_STEPS_PER_CORE_SECOND
+
+    study = _open(args)
+    options = BatchOptions(
+        scheduler=args.scheduler, partition=args.partition, account=args.account, time=args.time,
+        nodes=args.nodes, ntasks=args.ntasks, modules=args.modules, lammps_cmd=args.lammps_cmd,
+        launcher=args.launcher, python=args.python, max_parallel=args.max_parallel,
+        rate=args.rate or ATOM_STEPS_PER_CORE_SECOND,
+    )
+    if args.dry_run:
+        for name, text in render(study, options, new_submission_dir(study)).items():
+            print(f"# ===== {name} =====")
+            print(text, end="")
+        return 0
+    record = submit(study, options)
+    print(f"{study.name}: queued {record['tasks']} simulation task(s) as {record['simulations']}, "
+          f"analysis {record['analysis']}, aggregation {record['aggregation']}")
+    print(f"scripts and logs in {record['submission']}; follow with: lmpgran study status {args.file}")
+    return 0
+
+
+def _status(args) -> int:
+    from ..hpc import batch_job_states, latest_submission, queued_jobs
+    from ..study import job_states, last_log_lines
+
+    study = _open(args)
+    record = latest_submission(study)
+    states = job_states(study, queued_jobs(record) if record else None)
+    counts = {s: 0 for s in ("done", "running", "failed", "pending")}
+    width = max((len(j.label) for j in study.jobs), default=5)
+    print(f"study {study.name}: {len(study.jobs)} jobs in {study.root}")
+    for job in study.jobs:
+        state = states[job.key]
+        counts[state.state] += 1
+        print(f"  {state.state:<8} {job.label:<{width}}  {job.key}  {state.detail}")
+    print("  " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    if record:
+        print(f"latest submission ({record['submission']}):")
+        for what, text in batch_job_states(record).items():
+            print(f"  {what:<12} {text}")
+    for job in study.jobs:
+        if states[job.key].state == "failed":
+            print(f"\nfailed: {job.label} ({job.directory})")
+            for line in last_log_lines(job, args.lines):
+                print(f"  {line}")
+    return 0
+
+
+def _collect(args) -> int:
+    import pandas as pd
+
+    from ..study import collect
+
+    study = _open(args)
+    tables = collect(study)
+    with pd.option_context("display.width", 200, "display.max_columns", 30, "display.precision", 4):
+        for kind, table in tables.items():
+            print(f"== {kind} ({int(table['done'].sum())} of {len(table)} done) -> "
+                  f"{study.root / 'results' / (kind + '.csv')}")
+            print(table.drop(columns=["job"]).to_string(index=False))
+    return 0
+
+
+def _analyze(args) -> int:
+    from ..study import analyze
+
+    study = _open(args)
+    done, missing, failed = analyze(study)
+    print(f"{study.name}: analysed {done} job(s)" + (f"; not done: {', '.join(missing)}" if missing else ""))
+    for label, error in failed.items():
+        print(f"  analysis failed: {label}: {error}")
+    return 3 if failed else 0
+
+
+def _estimate(args) -> int:
+    from ..study import ATOM_STEPS_PER_CORE_SECOND, estimate
+
+    if args.cores < 1:
+        raise InputError(f"--cores: must be an integer >= 1, got {args.cores}")
+    rate = args.rate or ATOM_STEPS_PER_CORE_SECOND
+    study = _open(args)
+    table = estimate(study, rate)
+    print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core")
+    cols = ["label", "grains", "steps", "atom_steps", "core_hours"]
+    if "measured_core_hours" in table:
+        cols.append("measured_core_hours")
+    print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    total = table["core_hours"].sum()
+    ranks = study.resources.get("ntasks", 1)
+    print(f"total {total:.4g} core-hours; {total / args.cores:.4g} h wall on {args.cores} core(s) "
+          f"(ideal scaling; excludes packing preparation)")
+    print(f"longest job {table['core_hours'].max():.4g} core-hours: {table['core_hours'].max() / ranks:.4g} h "
+          f"on the study's {ranks} rank(s) per job")
+    if "measured_core_hours" in table:
+        done = table.dropna(subset=["measured_core_hours"])
+        ratio = done["measured_core_hours"].sum() / done["core_hours"].sum()
+        print(f"measured on the {len(done)} done job(s): {done['measured_core_hours'].sum():.4g} core-hours, "
+              f"{ratio:.2f}x the estimate")
+    return 0
+
+
+def _task(args) -> int:
+    from ..study import run_job
+
+    study = _open(args)
+    result = run_job(study.job(args.index), lammps_cmd=args.lammps_cmd, launcher=args.launcher,
+                     ranks=args.ranks)
+    print(json.dumps({"job": result.workdir.name, "steady": result.record.get("steady", {})}))
+    return 0

@@ -1,0 +1,286 @@
+"""Wall scenes: steady-state detection and the strip profiles measured in-situ by LAMMPS.
+
+The deck writes two files:
+
+``thermo.dat``
+    per thermo interval: time, the wall gap, the mean flowing-grain velocity ``vx`` and the
+    contact forces on each wall (``WALL_THERMO_COLUMNS``).
+``profiles.dat``
+    ``fix ave/chunk`` blocks (each the average over ``profile_every`` steps) of sums over the
+    grains centred in each fine bin (0.1d): disc area, mass, x momentum and per-atom stress
+    (``compute stress/atom``, a stress times area, with the kinetic part about the strip's mean
+    velocity).
+
+Each fine bin is spread over a disc of diameter d about it (the mean grain), then the fine bins
+are summed into the paper's 0.5d strips. Counting each grain whole in the strip of its centre
+aliases the layering near walls (period ~d) into a strip-to-strip zigzag of 30% and more; the
+spread profile is close to the true area fraction and keeps every sum (area, mass, momentum,
+stress) exactly.
+
+Steadiness is detected, not assumed: the run is steady from the first block of thermo rows
+after which the block means of ``vx`` and of the gap all stay within tolerance of their final
+values (see :func:`detect_steady`). Profiles are the average of the profile blocks inside that
+window. Stresses follow the pressure-tensor sign (compressive positive): sigma_ab =
+-(sum of per-atom stress_ab) / (L_x * 0.5d), so the steady momentum balance reads
+d sigma_yy/dy = -phi rho g (shear with gravity, gravity along -y) and d sigma_xy/dy = +phi rho g
+(Poiseuille, gravity along +x).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from .thermo import Estimate, block_average
+from .walls import wall_layout
+
+WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
+STRIPS_FILE = "profiles.dat"
+PROFILES_FILE = "profiles.parquet"
+STRIP_COLUMNS = ["bin", "y_box", "count", "area", "mass", "px", "s_xx", "s_yy", "s_xy"]
+SUMMED_COLUMNS = ["area", "mass", "px", "s_xx", "s_yy", "s_xy"]
+
+#: Steady-state test: the thermo series is cut into DETECTION_BLOCKS blocks; the last
+#: REFERENCE_BLOCKS give the steady value and its block-to-block noise. A block is steady if its
+#: mean is within max(NOISE_FACTOR * noise, relative tolerance * |value|) of the steady value,
+#: and the steady window must not drift by more than that tolerance from start to end.
+DETECTION_BLOCKS = 20
+REFERENCE_BLOCKS = 10
+NOISE_FACTOR = 3.0
+RELATIVE_TOLERANCE = {"vx": 0.05, "gap": 0.005}
+#: The steady window must cover at least this fraction of the run to count as detected.
+MIN_STEADY_FRACTION = 1 / 3
+
+
+@dataclass(frozen=True)
+class SteadyWindow:
+    """Where the steady state starts (``from_time``), and whether it was detected."""
+
+    detected: bool
+    from_time: float
+    to_time: float
+    signals: tuple[str, ...]
+
+    def as_record(self) -> dict:
+        return {
+            "detected": self.detected,
+            "from_time": self.from_time,
+            "to_time": self.to_time,
+            "signals": list(self.signals),
+            "criterion": (f"block means of {' and '.join(self.signals)} within "
+                          f"max({NOISE_FACTOR:g} x block noise, relative tolerance "
+                          f"{RELATIVE_TOLERANCE}) of the last {REFERENCE_BLOCKS} of "
+                          f"{DETECTION_BLOCKS} blocks, no drift beyond that across the window; "
+                          f"window >= {MIN_STEADY_FRACTION:.2g} of the run"),
+        }
+
+
+def detect_steady(thermo: pd.DataFrame, signals: tuple[str, ...] = ("vx", "gap")) -> SteadyWindow:
+    """The steady window of a wall run, from the block means of ``signals`` (thermo columns).
+
+    The window opens after the last block whose mean is out of tolerance in any signal. It is
+    detected if it covers MIN_STEADY_FRACTION of the run and no signal drifts across it (a
+    linear fit of its block means changes by less than the tolerance); otherwise the last
+    third is returned with ``detected=False``.
+    """
+    times = thermo["time"].to_numpy()
+    end = float(times[-1]) if len(times) else 0.0
+    undetected = SteadyWindow(False, end * (1 - MIN_STEADY_FRACTION), end, tuple(signals))
+    if len(thermo) < DETECTION_BLOCKS:
+        return undetected
+    blocks = np.array_split(np.arange(len(thermo)), DETECTION_BLOCKS)
+    block_times = np.array([times[b].mean() for b in blocks])
+    means, tolerances, first_steady = {}, {}, 0
+    for name in signals:
+        values = thermo[name].to_numpy()
+        means[name] = np.array([values[b].mean() for b in blocks])
+        reference = means[name][-REFERENCE_BLOCKS:]
+        tolerances[name] = max(NOISE_FACTOR * reference.std(ddof=1),
+                               RELATIVE_TOLERANCE.get(name, 0.05) * abs(reference.mean()))
+        outside = np.flatnonzero(np.abs(means[name] - reference.mean()) > tolerances[name])
+        if len(outside):
+            first_steady = max(first_steady, int(outside[-1]) + 1)
+    # A thermo row averages the interval before its time stamp: the window opens at the end
+    # of the last unsteady block.
+    start = float(times[blocks[first_steady - 1][-1]]) if first_steady else 0.0
+    if end - start < MIN_STEADY_FRACTION * end:
+        return undetected
+    for name in signals:
+        slope = np.polyfit(block_times[first_steady:], means[name][first_steady:], 1)[0]
+        if abs(slope) * (end - start) > tolerances[name]:
+            return undetected
+    return SteadyWindow(True, start, end, tuple(signals))
+
+
+def read_strips(path: str | Path) -> pd.DataFrame:
+    """Read a ``fix ave/chunk`` file into one long table (column ``step`` marks each block).
+
+    Blocks repeated by a resumed run are dropped (the first copy is kept).
+    """
+    path = Path(path)
+    rows, step, seen, keep = [], None, set(), False
+    with path.open() as fh:
+        for line in fh:
+            fields = line.split()
+            if not fields or line.startswith("#"):
+                continue
+            if len(fields) == 3:
+                step = int(fields[0])
+                keep = step not in seen
+                seen.add(step)
+            elif keep:
+                rows.append([step, *map(float, fields)])
+    table = pd.DataFrame(rows, columns=["step", *STRIP_COLUMNS])
+    table["bin"] = table["bin"].astype(np.int64)
+    return table
+
+
+def disc_kernel(fine_bin: float, diameter: float = 1.0) -> np.ndarray:
+    """Fractions of a disc's area in the fine bins about its centre (odd length, sums to 1)."""
+    r = diameter / 2
+    half = int(np.ceil(r / fine_bin - 0.5))
+    edges = (np.arange(-half, half + 2) - 0.5) * fine_bin
+    y = np.clip(edges, -r, r)
+    below = r * r * np.arccos(-y / r) + y * np.sqrt(r * r - y * y)  # disc area below y
+    return np.diff(below) / (np.pi * r * r)
+
+
+def truncate_strips(path: Path, last_step: int) -> None:
+    """Drop profile blocks after ``last_step`` (a checkpoint), so a resumed run appends cleanly."""
+    if not path.exists():
+        return
+    kept, keep = [], True
+    for line in path.read_text().splitlines(keepends=True):
+        fields = line.split()
+        if line.startswith("#") or not fields:
+            kept.append(line)
+            continue
+        if len(fields) == 3:
+            keep = int(fields[0]) <= last_step
+        if keep:
+            kept.append(line)
+    path.write_text("".join(kept))
+
+
+def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
+    """Profiles averaged over the profile blocks lying wholly inside the steady window.
+
+    ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
+    bottom wall's centre line), ``phi``, ``vx``, ``sxx``, ``syy``, ``sxy`` (compressive
+    positive), ``mu`` = |sxy|/syy, ``shear_rate`` = d vx/dy, ``I`` = |shear_rate| d /
+    sqrt(syy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
+    grains' mean radius) and ``reported`` (a flowing strip that met the recording target
+    ``scene.record_strain``). ``attrs`` hold the number of blocks and the window time.
+    """
+    first_step = window.from_time / scene.timestep + scene.profile_every - 1e-6
+    inside = strips[strips["step"] >= first_step]
+    if inside.empty:
+        return None
+    blocks = int(inside["step"].nunique())
+    window_time = blocks * scene.profile_every * scene.timestep
+    layout = wall_layout(scene)
+    fine = layout.strips * PROFILE_SUBSTRIPS
+    mean = inside.groupby("bin", sort=True)[["count", *SUMMED_COLUMNS]].mean()
+    mean = mean.reindex(np.arange(1, fine + 1), fill_value=0.0)
+    kernel = disc_kernel(PROFILE_BIN / PROFILE_SUBSTRIPS)
+    sums = {name: np.convolve(mean[name].to_numpy(), kernel, mode="same").reshape(-1, PROFILE_SUBSTRIPS).sum(1)
+            for name in SUMMED_COLUMNS}
+    strip_area = scene.width * PROFILE_BIN
+    out = pd.DataFrame({"y_box": (np.arange(layout.strips) + 0.5) * PROFILE_BIN})
+    out["y"] = out["y_box"] - layout.bottom_line
+    out["count"] = mean["count"].to_numpy().reshape(-1, PROFILE_SUBSTRIPS).sum(1)
+    out["phi"] = sums["area"] / strip_area
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out["vx"] = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
+        for a in ("xx", "yy", "xy"):
+            out[f"s{a}"] = -sums[f"s_{a}"] / strip_area
+        out["mu"] = np.abs(out["sxy"]) / out["syy"]
+        out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
+        out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["syy"] / scene.material.density)
+    out["strain"] = np.abs(out["shear_rate"]) * window_time
+    # Within a mean wall-grain radius of a wall's centre line a strip is part wall.
+    wall_radius = WALL_GRAIN_DIAMETER / 2
+    out["flow"] = (out["y"] >= wall_radius) & (out["y"] <= gap - wall_radius)
+    out["reported"] = out["flow"] & (out["strain"] >= scene.record_strain)
+    # Strips beyond the wall rows hold nothing (the box has room for the start's loose layer).
+    out = out[(out["y"] >= -wall_radius) & (out["y"] <= gap + wall_radius)].reset_index(drop=True)
+    out.attrs.update({"blocks": blocks, "window_time": window_time})
+    return out
+
+
+def recording(scene, profiles: pd.DataFrame | None) -> dict:
+    """The paper's recording rule, checked: did every flowing strip shear ``record_strain``?"""
+    if profiles is None:
+        return {"target_strain": scene.record_strain, "checked": False}
+    flow = profiles[profiles["flow"]]
+    slowest = float(flow["strain"].min())
+    return {
+        "target_strain": scene.record_strain,
+        "checked": True,
+        "window_time": profiles.attrs["window_time"],
+        "slowest_layer_strain": slowest,
+        "met": bool(slowest >= scene.record_strain),
+        "reported_fraction": float(flow["reported"].mean()),
+    }
+
+
+def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, Estimate], dict]:
+    """Steady estimates of a wall run, its strip profiles (written next to run.json) and the
+    steady-state and recording checks for run.json."""
+    window = detect_steady(thermo)
+    steady_rows = thermo[thermo["time"] > window.from_time]
+    length = scene.width
+    series = {
+        "vx": steady_rows["vx"],
+        "gap": steady_rows["gap"],
+        # Contact forces per unit length: the grains push the top wall up (+) and the bottom
+        # wall down (-); wall shear stresses are the x forces the grains put on each wall.
+        "top_wall_pressure": steady_rows["Fy_top"] / length,
+        "bottom_wall_pressure": -steady_rows["Fy_bottom"] / length,
+        "top_wall_shear": steady_rows["Fx_top"] / length,
+        "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
+    }
+    steady = {name: block_average(values.to_numpy()) for name, values in series.items()}
+    extra = {"steady_state": window.as_record(), "profiles": None}
+    profiles = None
+    strips_path = Path(workdir) / STRIPS_FILE
+    if scene.profile_every and strips_path.exists():
+        profiles = strip_profiles(scene, read_strips(strips_path), window, steady["gap"].mean)
+        if profiles is not None:
+            profiles.to_parquet(Path(workdir) / PROFILES_FILE, index=False)
+            extra["profiles"] = PROFILES_FILE
+    extra["recording"] = recording(scene, profiles)
+    return steady, extra
+
+
+def read_profiles(workdir: str | Path) -> pd.DataFrame | None:
+    """The steady strip profiles of a finished wall run, or None if it has none."""
+    path = Path(workdir) / PROFILES_FILE
+    return pd.read_parquet(path) if path.exists() else None
+
+
+def wall_summary(scene, steady: dict[str, Estimate], record: dict) -> str:
+    derived = record["scene_derived"]
+    window = record["steady_state"]
+    lines = [
+        f"steady from t = {window['from_time']:.4g} to {window['to_time']:.4g}"
+        + ("" if window["detected"] else "   (NOT detected: last third used)"),
+        f"mean vx = {steady['vx']:.4g}   gap = {steady['gap']:.4g}",
+        f"top wall pressure    = {steady['top_wall_pressure']:.4g}   (imposed {scene.wall_pressure:.4g})",
+        f"bottom wall pressure = {steady['bottom_wall_pressure']:.4g}",
+        f"wall shear stress top = {steady['top_wall_shear']:.4g}, bottom = {steady['bottom_wall_shear']:.4g}",
+        f"weight per length of the flowing grains = {derived['flow_weight_per_length']:.4g}",
+    ]
+    rec = record["recording"]
+    if rec["checked"]:
+        lines.append(f"recording: slowest layer strain {rec['slowest_layer_strain']:.3g} "
+                     f"(target {rec['target_strain']:g}: {'met' if rec['met'] else 'NOT met'}; "
+                     f"{100 * rec['reported_fraction']:.0f}% of the layer reported)")
+    if record.get("profiles"):
+        lines.append(f"profiles: {record['profiles']} (strips of {PROFILE_BIN:g}d)")
+    lines.append(f"wall time {record['wall_seconds']:.1f} s, {record['atom_steps_per_second']:.3g} "
+                 f"atom-steps/s on {record['ranks']} rank(s)")
+    return "\n".join(lines)

@@ -1,0 +1,124 @@
+"""A study on a real Slurm: the simulation array, the dependent analysis and the aggregation.
+
+Needs the single-node cluster of tools/slurm-up.sh (``.ci/run`` starts it). Without a cluster
+these tests skip and say why; with LMPGRAN_REQUIRE_SLURM=1 they fail instead.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+TINY = Path(__file__).resolve().parent / "data" / "tiny_study.toml"
+WAIT_SECONDS = 150
+
+
+def _why_not_slurm() -> str | None:
+    if not shutil.which("sbatch"):
+        return "Slurm is not installed (no sbatch on PATH); start it with: sudo tools/slurm-up.sh"
+    try:
+        done = subprocess.run(["sinfo", "-h", "-o", "%T"], capture_output=True, text=True, timeout=15)
+    except subprocess.TimeoutExpired:
+        return "Slurm is installed but slurmctld does not answer (sinfo timed out)"
+    states = set(done.stdout.split())
+    if done.returncode != 0 or not states & {"idle", "mixed", "allocated", "completing"}:
+        reason = (done.stderr.strip().splitlines() or [f"node states {sorted(states)}"])[-1]
+        return f"Slurm is installed but no node is up ({reason}); start it with: sudo tools/slurm-up.sh"
+    return None
+
+
+_REASON = _why_not_slurm()
+if _REASON and os.environ.get("LMPGRAN_REQUIRE_SLURM") == "1":
+    raise RuntimeError(f"LMPGRAN_REQUIRE_SLURM=1 but {_REASON}")
+pytestmark = pytest.mark.skipif(_REASON is not None, reason=_REASON or "")
+
+
+def lmpgran(*args: str, check: bool = True) -> str:
+    done = subprocess.run([sys.executable, "-m", "lmpgran.cli", *args], capture_output=True, text=True)
+    if check:
+        assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def submit(root: Path, *extra: str) -> dict:
+    out = lmpgran("study", "submit", str(TINY), "--root", str(root), *extra)
+    assert "queued" in out
+    record = sorted(root.glob("submissions/*/submission.json"))[-1]
+    return json.loads(record.read_text())
+
+
+def wait_for(job_id: str, finished=("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL")) -> str:
+    """Poll until a job ends; returns its state. Fails (never hangs) after WAIT_SECONDS."""
+    deadline = time.monotonic() + WAIT_SECONDS
+    while time.monotonic() < deadline:
+        text = subprocess.run(["scontrol", "show", "job", "-o", job_id], capture_output=True, text=True).stdout
+        states = set(re.findall(r"JobState=(\S+)", text))
+        if states and states <= set(finished):
+            return ",".join(sorted(states))
+        time.sleep(1)
+    subprocess.run(["scancel", job_id])
+    pytest.fail(f"Slurm job {job_id} did not finish within {WAIT_SECONDS} s")
+
+
+def test_array_analysis_and_aggregation(tmp_path):
+    """The in-process runner as array tasks; the table comes from the dependent jobs."""
+    root = tmp_path / "study"
+    record = submit(root)
+    assert record["tasks"] == 4 and record["simulations"]
+    assert wait_for(record["aggregation"]) == "COMPLETED"
+    assert wait_for(record["simulations"]) == "COMPLETED"
+    assert wait_for(record["analysis"]) == "COMPLETED"
+
+    table = pd.read_csv(root / "results" / "plane-shear.csv")
+    assert list(table["inertial_number"]) == [0.01, 0.02, 0.05, 0.1]
+    assert table["done"].all()
+    assert table["mu"].between(0.1, 0.7).all() and (table["mu_err"] > 0).all()
+    assert table["phi"].between(0.7, 0.9).all() and (table["phi_err"] > 0).all()
+    assert (table["I"] / table["inertial_number"]).between(0.85, 1.15).all()
+    assert (root / "results" / "plane-shear.png").exists()
+    logs = sorted(p.name for p in (Path(record["submission"]) / "logs").iterdir())
+    assert len([n for n in logs if n.startswith("sim-")]) == 4 and len(logs) == 6
+
+    status = lmpgran("study", "status", str(TINY), "--root", str(root))
+    assert "4 done, 0 running, 0 failed, 0 pending" in status
+
+    # Submitting again reruns nothing: no array, only the analysis and the aggregation.
+    stamps = {p: p.stat().st_mtime_ns for p in root.glob("jobs/*/run.json")}
+    again = submit(root)
+    assert again["tasks"] == 0 and again["simulations"] is None
+    assert wait_for(again["aggregation"]) == "COMPLETED"
+    assert {p: p.stat().st_mtime_ns for p in root.glob("jobs/*/run.json")} == stamps
+
+
+def test_site_lammps_binary_under_srun(tmp_path):
+    """The site-binary path: `srun lmp -in deck.lmp` on each job's standalone deck."""
+    from lmpgran.lammps_env import lmp_executable
+
+    root = tmp_path / "study"
+    record = submit(root, "--lammps-cmd", f"srun {lmp_executable()}")
+    assert wait_for(record["aggregation"]) == "COMPLETED"
+    table = pd.read_csv(root / "results" / "plane-shear.csv")
+    assert table["done"].all() and len(table) == 4
+    assert (table["I"] / table["inertial_number"]).between(0.85, 1.15).all()
+    runs = [json.loads(p.read_text()) for p in root.glob("jobs/*/run.json")]
+    assert all(r["ranks"] == 1 and r["steps_run"] > 0 for r in runs)
+
+
+def test_failed_array_cancels_the_analysis_and_shows_in_status(tmp_path):
+    root = tmp_path / "study"
+    record = submit(root, "--lammps-cmd", "false")  # every simulation fails at once
+    assert wait_for(record["aggregation"]) == "CANCELLED"
+    assert wait_for(record["analysis"]) == "CANCELLED"
+    status = lmpgran("study", "status", str(TINY), "--root", str(root))
+    assert "0 done, 0 running, 4 failed, 0 pending" in status
+    assert "DependencyNeverSatisfied" in status
+    assert "==> task.log <==" in status and "exited with status 1" in status
+    assert not (root / "results").exists()
