@@ -28,6 +28,7 @@ from .errors import InputError
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
 MIN_STEPS_PER_COLLISION = 10.0
 MIN_GRAINS = 50
+CONTACT_LAWS = ("granular", "hooke/history")
 
 
 def _number(name: str, value: Any) -> float:
@@ -67,8 +68,15 @@ class Material:
     polydispersity: float = 0.2
     stiffness_ratio: float = 0.5
     density: float = 1.0
+    #: "granular": pair granular, dashpot tuned per pair (exact e for every pair of sizes).
+    #: "hooke/history": pair gran/hooke/history, ~2x faster, but its damping is per unit mass,
+    #: tuned here for the mean pair (d = 1), so e scatters with the pair's sizes.
+    contact_law: str = "granular"
 
     def __post_init__(self) -> None:
+        if self.contact_law not in CONTACT_LAWS:
+            raise InputError(f"material.contact_law: must be one of {', '.join(CONTACT_LAWS)}, "
+                             f"got {self.contact_law!r}")
         _positive("material.youngs_modulus", self.youngs_modulus)
         e = _number("material.restitution", self.restitution)
         _require("material.restitution", self.restitution, 0 < e <= 1, "in (0, 1]")
@@ -106,6 +114,18 @@ class Material:
         return math.sqrt(reduced / self.normal_stiffness) * math.sqrt(
             math.pi**2 + math.log(self.restitution) ** 2
         )
+
+    @property
+    def mass_damping(self) -> float:
+        """gran/hooke/history's normal damping gamma_n (per unit reduced mass) giving e for d = 1.
+
+        With m* x'' + m* gamma_n x' + k_n x = 0: e = exp(-pi beta / sqrt(w0^2 - beta^2)),
+        beta = gamma_n / 2, w0^2 = k_n / m*, so beta = -ln(e) w0 / sqrt(pi^2 + ln^2 e).
+        """
+        reduced = self.disc_mass(1.0) / 2
+        w0 = math.sqrt(self.normal_stiffness / reduced)
+        log_e = math.log(self.restitution)
+        return 2 * -log_e * w0 / math.sqrt(math.pi**2 + log_e**2)
 
     @property
     def smallest_collision_time(self) -> float:

@@ -35,8 +35,6 @@ set atom 2 diameter {d2}
 velocity all set 0 0 0
 set atom 1 vx {speed / 2}
 set atom 2 vx {-speed / 2}
-compute pe all pair granular
-variable contact equal c_pe
 """)
         rmass = np.array(lmp.numpy.extract_atom("rmass")[:2])
         radius = np.array(lmp.numpy.extract_atom("radius")[:2])
@@ -91,3 +89,12 @@ def test_disc_inertia_is_half_m_r_squared():
     dv_t = (v - np.array([[0.2, 0.0], [-0.2, 0.0]])) @ t
     ratio = r * np.abs(omega) / np.abs(dv_t)
     assert ratio == pytest.approx([2.0, 2.0], rel=0.03)
+
+
+def test_hooke_history_restitution_scatters_with_pair_size():
+    # Its damping is per unit mass, tuned for the mean pair: exact there, not for other sizes.
+    law = Material(contact_law="hooke/history")
+    e = {d: (lambda o: (o["v"][1, 0] - o["v"][0, 0]) / 0.2)(_two_discs(d, d, material=law))
+         for d in (0.8, 1.0, 1.2)}
+    assert e[1.0] == pytest.approx(0.5, abs=0.01)
+    assert e[0.8] > 0.53 and e[1.2] < 0.47  # light pairs bounce more, heavy ones less
