@@ -102,6 +102,8 @@ def _plane_shear_context(scene: PlaneShear) -> dict:
     return dict(
         rate=scene.rate,
         dump_every=scene.dump_every,
+        profile_every=scene.profile_every,
+        strips=scene.strips,
         gain=SHEAR_GAIN,
         max_rate=SHEAR_MAX_RATE,
     )

@@ -1,4 +1,5 @@
-"""Wall scenes: steady-state detection and the strip profiles measured in-situ by LAMMPS.
+"""Strip profiles measured in-situ by LAMMPS (wall scenes and plane shear), and the wall
+scenes' steady-state detection.
 
 The deck writes two files:
 
@@ -115,10 +116,11 @@ def detect_steady(thermo: pd.DataFrame, signals: tuple[str, ...] = ("vx", "gap")
     return SteadyWindow(True, start, end, tuple(signals))
 
 
-def read_strips(path: str | Path) -> pd.DataFrame:
+def read_strips(path: str | Path, columns: list[str] = STRIP_COLUMNS) -> pd.DataFrame:
     """Read a ``fix ave/chunk`` file into one long table (column ``step`` marks each block).
 
-    Blocks repeated by a resumed run are dropped (the first copy is kept).
+    ``columns`` name the per-chunk columns (the wall decks' by default). Blocks repeated by a
+    resumed run are dropped (the first copy is kept).
     """
     path = Path(path)
     rows, step, seen, keep = [], None, set(), False
@@ -133,7 +135,7 @@ def read_strips(path: str | Path) -> pd.DataFrame:
                 seen.add(step)
             elif keep:
                 rows.append([step, *map(float, fields)])
-    table = pd.DataFrame(rows, columns=["step", *STRIP_COLUMNS])
+    table = pd.DataFrame(rows, columns=["step", *columns])
     table["bin"] = table["bin"].astype(np.int64)
     return table
 
@@ -254,6 +256,58 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
             extra["profiles"] = PROFILES_FILE
     extra["recording"] = recording(scene, profiles)
     return steady, extra
+
+
+#: Per-chunk columns of the plane-shear stress strips (see templates/_output.j2).
+SHEAR_STRIP_COLUMNS = ["bin", "y_reduced", "count", "number_density", "s_xx", "s_yy", "s_xy"]
+
+
+def _box_length_x(data_file: Path) -> float:
+    """L_x of a LAMMPS data file (constant in plane shear: only the height follows Pyy)."""
+    with data_file.open() as fh:
+        for line in fh:
+            if line.rstrip().endswith("xlo xhi"):
+                lo, hi = map(float, line.split()[:2])
+                return hi - lo
+    raise ValueError(f"{data_file}: no 'xlo xhi' line")
+
+
+def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
+    """Plane-shear stress profiles (Fig. 1c) averaged over the blocks after the transient.
+
+    Each strip's stress is -(sum of per-atom stress) / (strip area), compressive positive like
+    the thermo pressure, with the strip area = count / number density of that block.
+    Columns: ``y``, ``sxx``, ``syy``, ``sxy``, ``mu`` = -sxy/syy (the thermo's mu).
+    """
+    strips = read_strips(Path(workdir) / STRIPS_FILE, SHEAR_STRIP_COLUMNS)
+    first_step = scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6
+    inside = strips[(strips["step"] >= first_step) & (strips["count"] > 0)].copy()
+    if inside.empty:
+        return None
+    area = inside["count"] / inside["number_density"]
+    for a in ("xx", "yy", "xy"):
+        inside[f"s{a}"] = -inside[f"s_{a}"] / area
+    inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / "packing.data")
+    mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sxx", "syy", "sxy"]].mean()
+    out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
+    for a in ("sxx", "syy", "sxy"):
+        out[a] = mean[a].to_numpy()
+    out["mu"] = -out["sxy"] / out["syy"]
+    out.attrs["blocks"] = int(inside["step"].nunique())
+    return out
+
+
+def shear_report(scene, workdir: Path) -> dict:
+    """run.json entries of a plane-shear run: its strip profiles file, if it asked for one."""
+    if not scene.profile_every or not (Path(workdir) / STRIPS_FILE).exists():
+        return {}
+    profiles = shear_profiles(scene, workdir)
+    if profiles is None:
+        return {"profiles": None}
+    tmp = Path(workdir) / f".{PROFILES_FILE}.tmp"
+    profiles.to_parquet(tmp, index=False)
+    tmp.replace(Path(workdir) / PROFILES_FILE)
+    return {"profiles": PROFILES_FILE}
 
 
 def read_profiles(workdir: str | Path) -> pd.DataFrame | None:

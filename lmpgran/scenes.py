@@ -140,7 +140,8 @@ class PlaneShear:
     Give either ``inertial_number`` or ``shear_rate``. Strains are shear strains gamma = gamma_dot t.
     ``thermo_strain`` is the interval between thermo samples (each an average over the interval),
     ``dump_strain`` the interval between dumped snapshots (None: no dump), ``transient_strain``
-    the start-up strain excluded from the steady averages.
+    the start-up strain excluded from the steady averages, ``profile_strain`` the block length
+    of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     """
 
     grains: int = 10_000
@@ -151,6 +152,7 @@ class PlaneShear:
     transient_strain: float = 1.0
     thermo_strain: float = 0.02
     dump_strain: float | None = None
+    profile_strain: float | None = None
     checkpoint_strain: float = 1.0
     seed: int = 1
     dt_fraction: float = 0.02
@@ -175,8 +177,9 @@ class PlaneShear:
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")
-        if self.dump_strain is not None:
-            _positive("dump_strain", self.dump_strain)
+        for name in ("dump_strain", "profile_strain"):
+            if getattr(self, name) is not None:
+                _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
         _integer("seed", self.seed, 1)
         f = _number("dt_fraction", self.dt_fraction)
@@ -231,9 +234,23 @@ class PlaneShear:
         return None if self.dump_strain is None else self.steps_for(self.dump_strain)
 
     @property
+    def profile_every(self) -> int | None:
+        if self.profile_strain is None:
+            return None
+        return self.thermo_every * max(1, round(self.steps_for(self.profile_strain) / self.thermo_every))
+
+    @property
+    def strips(self) -> int:
+        """Strips of about PROFILE_BIN across the (roughly square) box of a dense packing."""
+        p = self.material.polydispersity
+        height = math.sqrt(self.grains * math.pi / 4 * (1 + p * p / 3) / LAYER_SOLID_FRACTION)
+        return max(1, round(height / PROFILE_BIN))
+
+    @property
     def checkpoint_every(self) -> int:
-        # Whole thermo intervals, so a resumed run's thermo rows continue without a gap.
-        return self.thermo_every * max(1, round(self.steps_for(self.checkpoint_strain) / self.thermo_every))
+        # Whole thermo intervals (and profile blocks), so a resumed run continues without a gap.
+        unit = self.profile_every or self.thermo_every
+        return unit * max(1, round(self.steps_for(self.checkpoint_strain) / unit))
 
     def to_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -271,6 +288,7 @@ class PlaneShear:
             "steps": self.steps,
             "thermo_every": self.thermo_every,
             "dump_every": self.dump_every,
+            "profile_every": self.profile_every,
             "checkpoint_every": self.checkpoint_every,
         }
 
@@ -288,9 +306,11 @@ class PlaneShear:
         """Steady estimates after the transient strain, and nothing else for run.json."""
         from .thermo import steady_state
 
+        from .profiles import shear_report
+
         steady = steady_state(thermo, transient_strain=self.transient_strain, shear_rate=self.rate,
                               density=self.material.density)
-        return steady, {}
+        return steady, shear_report(self, workdir)
 
     def summary(self, steady: dict, record: dict) -> str:
         return (
@@ -493,6 +513,7 @@ class _WallFlow:
             "thermo_every": self.thermo_every,
             "profile_every": self.profile_every,
             "dump_every": self.dump_every,
+            "profile_every": self.profile_every,
             "checkpoint_every": self.checkpoint_every,
         }
 

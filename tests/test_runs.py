@@ -8,9 +8,11 @@ import sys
 import numpy as np
 import pytest
 
+from lmpgran.decks import render_deck
 from lmpgran.engine import resume, run
 from lmpgran.lammps_env import lmp_executable
 from lmpgran.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
+from lmpgran.profiles import SHEAR_STRIP_COLUMNS, read_strips
 from lmpgran.scenes import PlaneShear
 from lmpgran.thermo import read_thermo
 
@@ -135,3 +137,22 @@ def test_lammps_imports_without_ld_library_path():
     code = "import lmpgran, lammps; l = lammps.lammps(cmdargs=['-log','none','-screen','none']); print(l.version())"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "20250722"
+
+
+def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
+    # Equal strips (fractions of the height): their mean stress is the box's, block by block.
+    scene = PlaneShear(grains=300, inertial_number=0.1, strain=1.2, transient_strain=0.2,
+                       profile_strain=0.2, seed=5)
+    result = run(scene, tmp_path / "profiles", progress=False)
+    profiles = result.profiles
+    assert list(profiles.columns) == ["y", "sxx", "syy", "sxy", "mu"]
+    assert len(profiles) == scene.strips and profiles["y"].is_monotonic_increasing
+    # The thermo rows that fall inside the averaged profile blocks.
+    blocks = read_strips(result.workdir / "profiles.dat", SHEAR_STRIP_COLUMNS)["step"].unique()
+    used = blocks[blocks >= scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6]
+    steps = result.thermo["step"]
+    rows = result.thermo[(steps > used.min() - scene.profile_every) & (steps <= used.max())]
+    for column, thermo_column in (("syy", "Pyy"), ("sxx", "Pxx"), ("sxy", "Pxy")):
+        assert profiles[column].mean() == pytest.approx(rows[thermo_column].mean(), rel=0.01, abs=2e-3)
+    assert "strip_out" in (result.workdir / "deck.lmp").read_text()
+    assert "chunk/atom" not in render_deck(TINY).text  # only when profiles are asked for
