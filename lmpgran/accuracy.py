@@ -189,3 +189,74 @@ __all__ = [
     "QUICK", "FULL", "AccuracyPreset", "timestep_study", "contact_law_study", "size_runs", "size_study",
     "sampling_study", "cheapest_within", "format_fraction",
 ]
+
+
+def continuum_grid_study(nodes=(101, 201, 401, 801, 1601, 3201), reference_nodes: int = 51_201,
+                         repeat: int = 20) -> pd.DataFrame:
+    """Error of the nonlocal models against grid size, and their time per solve (PSG, PF)."""
+    import time
+
+    from .continuum import cases
+    from .continuum.models import cluster, cooperative
+
+    rows = []
+    for geometry, (y, mu, P) in (("PSG H=60", cases.psg()), ("PF H=80", cases.poiseuille())):
+        for model in (cooperative, cluster):
+            reference = model(y, mu, P, n=reference_nodes).I
+            scale = np.abs(reference).max()
+            for n in nodes:
+                started = time.perf_counter()
+                for _ in range(repeat):
+                    result = model(y, mu, P, n=n)
+                seconds = (time.perf_counter() - started) / repeat
+                rows.append({"geometry": geometry, "model": model.__name__, "nodes": n,
+                             "max_rel_error": float(np.abs(result.I - reference).max() / scale),
+                             "ms_per_solve": 1e3 * seconds})
+    return pd.DataFrame(rows)
+
+
+def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progress: bool = False,
+            cluster_lengths=None) -> dict[str, pd.DataFrame]:
+    """Every accuracy study, written as CSV files in ``out``; returns the tables by name.
+
+    ``cluster_lengths(result) -> (mean, error)`` measures <l> from a run's dump (the size study
+    uses it for the finite-size shift); without it that column is left out.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tables = {
+        "timestep": timestep_study(out / "runs", preset, ranks=ranks, progress=progress),
+        "contact_law": contact_law_study(out / "runs", preset, ranks=ranks, progress=progress),
+    }
+    sizes = size_runs(out / "runs", preset, ranks=ranks, progress=progress)
+    size_table = size_study(sizes)
+    if cluster_lengths is not None:
+        measured = [cluster_lengths(r) for r in sizes]
+        size_table["ell"] = [m[0] for m in measured]
+        size_table["ell_err"] = [m[1] for m in measured]
+        size_table["dell_rel"] = size_table["ell"] / size_table["ell"].iloc[-1] - 1
+    tables["size"] = size_table
+    tables["sampling"] = sampling_study(max(sizes, key=lambda r: r.record["scene"]["grains"]))
+    tables["continuum_grid"] = continuum_grid_study()
+    for name, table in tables.items():
+        tmp = out / f".{name}.csv.tmp"
+        table.to_csv(tmp, index=False)
+        tmp.replace(out / f"{name}.csv")
+    return tables
+
+
+def recommendations(tables: dict[str, pd.DataFrame], mu_tolerance: float = 0.01,
+                    model_tolerance: float = 1e-3) -> list[dict]:
+    """The cheapest setting of each knob that keeps its quantity within tolerance."""
+    out = []
+    for inertial, group in tables["timestep"].groupby("I"):
+        pick = cheapest_within(group[~group["reference"]], "dt_fraction", mu_tolerance)
+        out.append({**pick, "knob": f"timestep at I={inertial:g}", "setting": format_fraction(pick["setting"])})
+    grid = tables["continuum_grid"]
+    for (geometry, model), group in grid.groupby(["geometry", "model"]):
+        ok = group[group["max_rel_error"] <= model_tolerance].sort_values("nodes")
+        setting = int(ok["nodes"].iloc[0]) if len(ok) else None
+        out.append({"knob": f"{model} grid ({geometry})", "setting": setting,
+                    "shift": float(ok["max_rel_error"].iloc[0]) if len(ok) else float("nan"),
+                    "tolerance": model_tolerance, "resolved": True, "resolution": 0.0})
+    return out

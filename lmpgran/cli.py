@@ -13,7 +13,7 @@ import sys
 from .errors import InputError, SimulationError
 
 # Order here is the order in `lmpgran --help`.
-COMMAND_MODULES = ["info", "simulate", "presets", "analyze", "models", "study"]
+COMMAND_MODULES = ["info", "simulate", "presets", "analyze", "models", "study", "reproduce"]
 
 
 class _Parser(argparse.ArgumentParser):

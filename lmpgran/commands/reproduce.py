@@ -1,0 +1,66 @@
+"""`lmpgran reproduce` and `lmpgran bench accuracy`: the paper's results, and speed against error."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    r = subparsers.add_parser("reproduce", help="run or collect everything behind the paper's results; "
+                                                "write a Markdown report with figures")
+    size = r.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true", help="reduced sizes for 2 cores (the default)")
+    size.add_argument("--full", action="store_true",
+                      help="the paper's sizes, from studies already run (e.g. through `lmpgran study submit`)")
+    r.add_argument("--out", type=Path, required=True, help="output directory (runs, figures, report.md)")
+    r.add_argument("--jobs", default="2", metavar="K", help="local runs at once (quick)")
+    r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
+    r.add_argument("--no-progress", action="store_true")
+    r.set_defaults(func=_reproduce)
+
+    b = subparsers.add_parser("bench", help="measured benchmarks")
+    sub = b.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
+    a = sub.add_parser("accuracy", help="cost against error of the timestep, contact law, size, "
+                                        "sampling and continuum grid")
+    a.add_argument("--out", type=Path, required=True)
+    a.add_argument("--full", action="store_true", help="larger systems and longer runs")
+    a.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks per run")
+    a.set_defaults(func=_accuracy)
+
+
+def _count(flag: str, text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise InputError(f"--{flag}: must be an integer >= 1, got {text!r}")
+    return value
+
+
+def _reproduce(args) -> int:
+    from ..reproduce import FULL, QUICK, reproduce
+
+    plan = FULL if args.full else QUICK
+    report = reproduce(args.out, plan=plan, jobs=_count("jobs", args.jobs), run=not args.full,
+                       accuracy=not args.no_accuracy, progress=not args.no_progress)
+    print(f"wrote {report}")
+    return 0
+
+
+def _accuracy(args) -> int:
+    from .. import accuracy
+    from ..reproduce import _run_cluster_length
+
+    preset = accuracy.FULL if args.full else accuracy.QUICK
+    tables = accuracy.run_all(args.out, preset, ranks=_count("np", args.ranks), progress=True,
+                              cluster_lengths=_run_cluster_length)
+    for name, table in tables.items():
+        print(f"\n== {name} ==\n{table.to_string(index=False)}")
+    print("\ncheapest settings within tolerance:")
+    for rec in accuracy.recommendations(tables):
+        print(f"  {rec['knob']}: {rec['setting']} (shift {rec['shift']:+.3g}, "
+              f"{'resolved' if rec['resolved'] else 'not resolved: error bar ' + format(rec['resolution'], '.2g')})")
+    print(f"\ntables in {args.out}")
+    return 0

@@ -1,0 +1,42 @@
+"""`lmpgran reproduce` end to end on a tiny study: every figure and table of the report."""
+import re
+from pathlib import Path
+
+import pytest
+
+from lmpgran.reproduce import Plan, reproduce, scene_needs
+
+pytestmark = pytest.mark.lammps
+
+TINY = Plan("tiny", (str(Path(__file__).parent / "data" / "tiny_reproduce.toml"),), profile_grains=300,
+            profile_strain=0.6, accuracy="quick")
+
+
+def test_report_holds_every_figure_and_the_numbers_table(tmp_path):
+    report = reproduce(tmp_path / "out", plan=TINY, jobs=2, accuracy=False, progress=False)
+    text = report.read_text()
+    images = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
+    for name in ("fig1cd_profiles", "fig2_gradients", "fig2_triplets", "fig2_vorticity", "fig4a_cluster_pdf",
+                 "fig4b_mean_length", "fig67_psg", "fig67_pf", "fig8_mean_lengths"):
+        assert any(name in image for image in images), name
+    for image in images:
+        assert (report.parent / image).stat().st_size > 10_000  # a real picture, not an empty file
+    for quantity in ("μ0", "| b |", "α (", "⟨ξ⟩/⟨ℓ⟩"):
+        assert quantity in text
+    assert "agree" in text
+    # A second call reuses every finished run.
+    again = reproduce(tmp_path / "out", plan=TINY, jobs=2, accuracy=False, progress=False)
+    def numbers(report_text):
+        return report_text.split("## The paper")[1].split("## Model only")[0]
+
+    assert numbers(again.read_text()) == numbers(text)
+
+
+def test_each_scene_lists_only_what_it_needs():
+    needs = scene_needs()
+    shear = needs[needs["scene"] == "plane shear"]["command"].str.cat(sep=" ")
+    assert "deform/pressure" in shear and "temp/deform" in shear
+    assert "gravity" not in shear and "wall" not in shear and "aveforce" not in shear
+    for walls in ("PSG", "PF"):
+        commands = needs[needs["scene"] == walls]["command"].str.cat(sep=" ")
+        assert "gravity" in commands and "deform" not in commands
