@@ -22,15 +22,15 @@ def test_strip_areas_add_up_to_the_disc_areas(periodic):
     radius = rng.uniform(0.4, 0.6, 200)
     low = 0.0 if periodic else 0.6
     y = rng.uniform(low, height - low, 200)
-    areas, index = strip_areas(y, radius, height, 20, periodic)
+    areas, index, _ = strip_areas(y, radius, height, 20, periodic)
     assert areas.sum() == pytest.approx(np.pi * (radius**2).sum(), rel=1e-12)
     assert index.min() >= 0 and index.max() < 20
 
 
-def _lattice_frame(n, shear_rate):
-    """Square lattice of unit discs (radius 0.5) at (i + 0.5, j + 0.5), x jittered to break the
-    Delaunay degeneracy (phi depends on y only), moving affinely: v_x = rate * y."""
-    g = np.stack(np.meshgrid(np.arange(n), np.arange(n)), -1).reshape(-1, 2) + 0.5
+def _lattice_frame(n, shear_rate, offset=0.5):
+    """Square lattice of unit discs (radius 0.5) at (i + 0.5, j + offset), x jittered to break
+    the Delaunay degeneracy (phi depends on y only), moving affinely: v_x = rate * y."""
+    g = np.stack(np.meshgrid(np.arange(n), np.arange(n)), -1).reshape(-1, 2) + [0.5, offset]
     g[:, 0] += np.random.default_rng(0).uniform(-0.01, 0.01, len(g))
     velocities = np.column_stack([shear_rate * g[:, 1], np.zeros(len(g))])
     return g, velocities
@@ -48,6 +48,20 @@ def test_lattice_solid_fraction_and_affine_shear_rate(tmp_path):
     np.testing.assert_allclose(profile["shear_rate"], rate, rtol=1e-9)
     np.testing.assert_allclose(profile["F_yx"], 0.0, atol=1e-9)
     np.testing.assert_allclose(profile["vorticity"], rate / 2, rtol=1e-9)
+
+
+def test_velocity_profile_is_continuous_across_the_lees_edwards_seam(tmp_path):
+    # Rows at y = j + 0.75: the top row's discs cross the seam. Each strip's area-weighted v_x
+    # is then rate * (strip centre) exactly, if the images through the seam move at -rate*Ly.
+    rate, n = 0.2, 12
+    positions, velocities = _lattice_frame(n, rate, offset=0.75)
+    path = write_dump(tmp_path / "seam.lammpstrj", [frame_text(0, positions, velocities, (n, n, 0.0))])
+    u = lmpgran.load(path, shear_rate=rate, timestep=1e-3)
+    profile = StripProfiles(u.atoms, width=0.5).run().results.profile
+    np.testing.assert_allclose(profile["vx"], rate * profile["y"], rtol=1e-9, atol=1e-12)
+    # Strips alternate between two caps and a disc's middle; each lattice row still holds pi/4.
+    rows = profile["phi"].to_numpy().reshape(-1, 2).mean(axis=1)
+    np.testing.assert_allclose(rows, np.pi / 4, rtol=1e-12)
 
 
 @pytest.mark.lammps

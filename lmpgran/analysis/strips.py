@@ -26,10 +26,13 @@ def area_below(height, centre, radius):
 
 
 def strip_areas(y, radius, height, strips, periodic):
-    """(n_grains, k) areas of each disc in the k strips it may cross, and those strips' indices.
+    """Areas of each disc in the k strips it may cross, those strips' indices, and the image.
 
-    ``y`` is measured from the bottom of the layer. Across a periodic seam the strip indices
-    wrap; in a walled layer, area outside [0, height] is dropped.
+    Returns three (n_grains, k) arrays. ``y`` is measured from the bottom of the layer. Across
+    a periodic seam the strip indices wrap, and ``image`` counts the periods by which the part
+    of the disc lies above the box (+1: it pokes through the top, so that strip near the bottom
+    sees the grain's image one period down; -1: through the bottom); in a walled layer, area
+    outside [0, height] is dropped and ``image`` is 0.
     """
     width = height / strips
     first = np.floor((y - radius) / width).astype(np.int64)
@@ -37,13 +40,12 @@ def strip_areas(y, radius, height, strips, periodic):
     k = first[:, None] + np.arange(int(np.ceil(2 * radius.max() / width)) + 2)
     below = area_below(k * width, y[:, None], radius[:, None])
     areas = np.diff(np.concatenate([below, np.pi * radius[:, None] ** 2 * np.ones((len(y), 1))], axis=1), axis=1)
-    index = k if periodic else np.clip(k, -1, strips)
     if periodic:
-        index = np.mod(index, strips)
-    else:
-        areas = np.where((index >= 0) & (index < strips), areas, 0.0)
-        index = np.clip(index, 0, strips - 1)
-    return areas, index
+        # A strip index k below 0 or above the top is the strip k mod strips seen by the image
+        # of the grain on the other side of the seam.
+        return areas, np.mod(k, strips), np.floor_divide(k, strips)
+    areas = np.where((k >= 0) & (k < strips), areas, 0.0)
+    return areas, np.clip(k, 0, strips - 1), np.zeros_like(k)
 
 
 class StripProfiles(AnalysisBase):
@@ -102,18 +104,20 @@ class StripProfiles(AnalysisBase):
         y, vx = tri.points[:n, 1], tri.velocities[:n, 0]
         radius = self._ts.data["radius"][self._ag.ix]
         height = self._height(self._ts)
-        areas, index = strip_areas(y, radius, height, self.strips, periodic=tri.periodic[1])
+        areas, index, image = strip_areas(y, radius, height, self.strips, periodic=tri.periodic[1])
         flat = index.ravel()
 
         def weighted(values):
-            return np.bincount(flat, weights=(areas * values[:, None]).ravel(), minlength=self.strips)
+            values = np.broadcast_to(values[:, None] if values.ndim == 1 else values, areas.shape)
+            return np.bincount(flat, weights=(areas * values).ravel(), minlength=self.strips)
 
         area = np.bincount(flat, weights=areas.ravel(), minlength=self.strips)
         fxy, fyx = np.nan_to_num(F[:, 0, 1]), np.nan_to_num(F[:, 1, 0])
         with np.errstate(invalid="ignore", divide="ignore"):
             frame = {
                 "phi": area / (height / self.strips * tri.lx),
-                "vx": weighted(vx) / area,
+                # The image one period down moves at -rate * L_y relative to its grain (Lees-Edwards).
+                "vx": weighted(vx[:, None] - image * tri.shear_rate * tri.ly) / area,
                 "F_xy": weighted(fxy) / area,
                 "F_yx": weighted(fyx) / area,
             }
