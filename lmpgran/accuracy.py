@@ -144,13 +144,17 @@ def size_study(results: list[RunResult]) -> pd.DataFrame:
 
 
 def sampling_study(result: RunResult, fractions=(1 / 8, 1 / 4, 1 / 2, 1.0)) -> pd.DataFrame:
-    """The error bar of mu against the length of the steady sampling window of one run."""
+    """The error bar of mu against the length of the steady sampling window of one run.
+
+    Each window is the last part of the steady span, so that a slow approach to steady state
+    shows up as a drift of the mean between windows rather than hiding in the shortest one.
+    """
     scene = result.record["scene"]
     steady = result.thermo[result.thermo["strain"] >= scene["transient_strain"]]
     span = scene["strain"] - scene["transient_strain"]
     rows = []
     for fraction in fractions:
-        window = steady.iloc[: max(2, int(round(len(steady) * fraction)))]
+        window = steady.iloc[-max(2, int(round(len(steady) * fraction))):]
         mu = block_average(window["mu"].to_numpy())
         rows.append({"window_strain": span * fraction, "samples": len(window), "mu": mu.mean,
                      "mu_err": mu.error, "mu_err_rel": mu.error / mu.mean})
@@ -159,6 +163,24 @@ def sampling_study(result: RunResult, fractions=(1 / 8, 1 / 4, 1 / 2, 1.0)) -> p
     slope = np.polyfit(np.log(table["window_strain"]), np.log(table["mu_err"]), 1)[0]
     table.attrs["error_exponent"] = float(slope)
     return table
+
+
+def snapshot_study(lengths, steps=(8, 4, 2, 1), per: str = "grain") -> pd.DataFrame:
+    """The error bar of <l> against the number of snapshots (every k-th one of a run's frames).
+
+    ``lengths`` is the per-frame list of cluster lengths (JammedClusters.results.lengths).
+    """
+    from .analysis.clusters import mean_length
+
+    rows = []
+    for k in steps:
+        frames = lengths[::k]
+        blocks = np.array_split(np.arange(len(frames)), min(5, len(frames)))
+        means = [mean_length([frames[i] for i in b], per=per) for b in blocks]
+        error = float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
+        rows.append({"snapshots": len(frames), "every": k, "ell": mean_length(frames, per=per),
+                     "ell_err": error})
+    return pd.DataFrame(rows)
 
 
 def cheapest_within(table: pd.DataFrame, knob: str, tolerance: float, quantity: str = "mu") -> dict:
@@ -219,8 +241,8 @@ def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progre
             cluster_lengths=None) -> dict[str, pd.DataFrame]:
     """Every accuracy study, written as CSV files in ``out``; returns the tables by name.
 
-    ``cluster_lengths(result) -> (mean, error)`` measures <l> from a run's dump (the size study
-    uses it for the finite-size shift); without it that column is left out.
+    ``cluster_lengths(result) -> (mean, error, per-frame lengths)`` measures <l> from a run's
+    dump (for the finite-size shift and the snapshot study); without it those are left out.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -235,6 +257,7 @@ def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progre
         size_table["ell"] = [m[0] for m in measured]
         size_table["ell_err"] = [m[1] for m in measured]
         size_table["dell_rel"] = size_table["ell"] / size_table["ell"].iloc[-1] - 1
+        tables["snapshots"] = snapshot_study(measured[-1][2])
     tables["size"] = size_table
     tables["sampling"] = sampling_study(max(sizes, key=lambda r: r.record["scene"]["grains"]))
     tables["continuum_grid"] = continuum_grid_study()

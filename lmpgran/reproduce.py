@@ -168,13 +168,16 @@ def scene_needs() -> pd.DataFrame:
     for label, scene in (("plane shear", PlaneShear(grains=1000)), ("PSG", preset("psg-30-a", quick=True)),
                          ("PF", preset("pf-40-a", quick=True))):
         section = note = ""
+        in_comment = False
         for line in render_deck(scene).text.splitlines():
             if line.startswith("# ----"):
-                section, note = line.strip("# -").split(":")[0], ""
+                section, note = line.strip("# -"), ""
             elif line.startswith("#"):
-                note = line.lstrip("# ").strip()
+                text = line.lstrip("# ").strip()
+                note = f"{note} {text}" if in_comment else text  # a comment block, joined
             elif not line.strip():
                 note = ""  # a comment speaks for the block right below it
+            in_comment = line.startswith("#") and not line.startswith("# ----")
             words = line.split()
             if len(words) >= 4 and words[0] in ("fix", "compute"):
                 why = f"{section}: {note}" if note else section
@@ -378,8 +381,12 @@ def section_accuracy(out: Path, plan: Plan) -> list[str]:
              "", "### Contact law", "", _table(tables["contact_law"]),
              "", "### System size", "", _table(tables["size"]),
              "", "### Sampling window (one run)", "", _table(tables["sampling"]),
-             f"", f"The error bar falls as window^{tables['sampling'].attrs['error_exponent']:.2f} "
-             "(independent blocks: -0.5).",
+             "", f"The error bar scales as window^{tables['sampling'].attrs['error_exponent']:.2f}; independent "
+             "blocks give -0.5. A flatter or positive exponent means the blocks of the shorter windows are "
+             "shorter than the correlation strain, so their error bars are underestimates; a drift of μ "
+             "between windows means the run was still approaching steady state.",
+             "", "### Number of snapshots (the largest run's dump)", "",
+             _table(tables["snapshots"]) if "snapshots" in tables else "(no cluster analysis)",
              "", "### Continuum grid", "", _table(tables["continuum_grid"]), "",
              "### Cheapest settings within tolerance", ""]
     recs = pd.DataFrame(accuracy.recommendations(tables))
@@ -391,6 +398,6 @@ def section_accuracy(out: Path, plan: Plan) -> list[str]:
     return lines
 
 
-def _run_cluster_length(result) -> tuple[float, float]:
+def _run_cluster_length(result) -> tuple[float, float, list]:
     row = plane_shear_clusters([result.workdir]).iloc[0]
-    return row["ell_grain"], row["ell_grain_err"]
+    return row["ell_grain"], row["ell_grain_err"], row["lengths"]
