@@ -20,6 +20,8 @@ preload_mpi()
 _EXPORTS = {
     "InputError": "errors",
     "SimulationError": "errors",
+    "LammpsError": "errors",
+    "RunStopped": "errors",
     "Material": "scenes",
     "PlaneShear": "scenes",
     "render_deck": "decks",

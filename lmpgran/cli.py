@@ -2,7 +2,9 @@
 
 Each command group lives in ``lmpgran/commands/<group>.py`` and exposes
 ``register(subparsers)``; the parser it adds sets ``func(args) -> int``.
-User mistakes (:class:`~lmpgran.errors.InputError`) print one line and exit with status 2.
+User mistakes (:class:`~lmpgran.errors.InputError`) print one line and exit with status 2, a
+failed run (:class:`~lmpgran.errors.SimulationError`) with 3, and a run stopped by SIGUSR1 after
+its checkpoint (:class:`~lmpgran.errors.RunStopped`) with 75.
 """
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from .errors import InputError, SimulationError
+from .errors import STOPPED_STATUS, InputError, RunStopped, SimulationError
 
 # Order here is the order in `lmpgran --help`.
 COMMAND_MODULES = ["info", "simulate", "presets", "analyze", "models", "study", "reproduce"]
@@ -54,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"lmpgran: simulation failed: {exc}", file=sys.stderr)
         return 3
+    except RunStopped as exc:
+        print(f"lmpgran: stopped: {exc}", file=sys.stderr)
+        return STOPPED_STATUS
     except KeyboardInterrupt:
         print("lmpgran: interrupted", file=sys.stderr)
         return 130

@@ -29,6 +29,8 @@ from .walls import wall_layout
 
 DECK_NAME = "deck.lmp"
 PACKING_DATA = "packing.data"
+#: The two checkpoint files a run alternates between.
+CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 
 #: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
 SKIN = 0.3
@@ -150,6 +152,7 @@ def render_deck(scene: Scene, *, packing: str = PACKING_DATA, restart: str | Non
         checkpoint_every=scene.checkpoint_every,
         skin=SKIN,
         fresh=restart is None,
+        checkpoint_files=CHECKPOINTS[::-1] if restart == CHECKPOINTS[0] else CHECKPOINTS,
         packing=safe_file_name(packing, "packing"),
         restart=None if restart is None else safe_file_name(restart, "restart"),
         deck_name=DECK_NAME,

@@ -11,8 +11,10 @@ A run directory holds everything about one run::
     profiles.dat      in-situ strip profile blocks, when a wall scene asks for them, and
     profiles.parquet  their average over the detected steady window
     dump.lammpstrj    snapshots, when the scene asks for them
-    checkpoint.[ab].restart   the last two checkpoints
-    log.lammps        the LAMMPS log
+    checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
+                      temporary name, checked healthy, then renamed over the older one)
+    log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
+    .execute.json     written when the execution reaches the last step
     run.json          provenance and steady results, written last: a run is complete iff it
                       exists with status "complete"
 
@@ -23,26 +25,36 @@ blow-up (``watch_variable``), its thermo columns, how to write its start configu
 
 The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
 continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
-``lmp -in`` gives.
+``lmp -in`` gives. Between chunks the engine watches the run's health (lmpgran.health),
+checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1.
+
+After a crash (SIGKILL, node failure, time limit) :func:`resume` continues from the last
+checkpoint: outputs written after it are cut back (:func:`prepare_resume`) and rewritten, so
+no thermo row or dump frame is missing or written twice.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import json
 import math
 import os
+import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from . import __version__
-from .decks import DECK_NAME, PACKING_DATA, render_deck
-from .errors import InputError, SimulationError
-from .lammps_env import lammps_module, mpirun_executable
+from . import __version__, health
+from .decks import CHECKPOINTS, DECK_NAME, PACKING_DATA, render_deck
+from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
+from .lammps_env import find_mpi_library, lammps_module, mpirun_executable
 from .profiles import STRIPS_FILE, read_profiles, truncate_strips
 from .scenes import Scene, scene_from_dict
 from .thermo import THERMO_FILE, Estimate, read_thermo, truncate_thermo
@@ -50,9 +62,25 @@ from .thermo import THERMO_FILE, Estimate, read_thermo, truncate_thermo
 RUN_RECORD = "run.json"
 SCENE_FILE = "scene.json"
 DUMP_FILE = "dump.lammpstrj"
-CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
+RESUME_DECK = "deck.resume.lmp"
+#: A checkpoint being written, before its health check (``*`` is its step).
+PENDING_CHECKPOINT = ".pending.*.restart"
+#: Written by an execution that reached the last step (so only run.json is left to write).
+EXECUTION_RECORD = ".execute.json"
+#: How an MPI worker's error reaches the process that launched it.
+OUTCOME_FILE = ".outcome.json"
 #: Progress updates per run (each is one chunk of the LAMMPS run).
 PROGRESS_CHUNKS = 100
+#: Longest a chunk should run, in wall seconds: a stop signal waits for the end of a chunk.
+MAX_CHUNK_SECONDS = 20.0
+#: Default wall-time interval between checkpoints (on top of the scene's strain or time interval).
+CHECKPOINT_SECONDS = 1800.0
+#: The full health check (gathers every position) runs before each checkpoint and at least
+#: every HEALTH_CHUNKS chunks or HEALTH_SECONDS of wall time; the cheap one after every chunk.
+HEALTH_CHUNKS = 10
+HEALTH_SECONDS = 10.0
+#: Slurm's pre-timeout warning (sbatch --signal=B:USR1@120): checkpoint and stop.
+STOP_SIGNAL = signal.SIGUSR1
 
 
 @dataclass
@@ -79,7 +107,7 @@ class RunResult:
         return self.steady["I"]
 
     def summary(self) -> str:
-        return scene_from_dict(self.record["scene"]).summary(self.steady, self.record)
+        return _recorded_scene(self.record["scene"], "run.json").summary(self.steady, self.record)
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
@@ -93,6 +121,10 @@ def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | No
     workdir = Path(workdir)
     if workdir.joinpath(RUN_RECORD).exists():
         raise InputError(f"workdir: {workdir} already holds a run; use resume or a new directory")
+    if any(workdir.joinpath(name).exists() for name in CHECKPOINTS):
+        # Starting afresh would lose it, and its stale checkpoints could mix into a later resume.
+        raise InputError(f"workdir: {workdir} holds an unfinished run; continue it with "
+                         f"'lmpgran run --resume {workdir}', or use a new directory")
     workdir.mkdir(parents=True, exist_ok=True)
     key = scene.write_start(workdir / PACKING_DATA, cache=cache)
     workdir.joinpath(DECK_NAME).write_text(render_deck(scene).text)
@@ -106,7 +138,13 @@ def read_scene(workdir: Path) -> Scene:
         raise InputError(f"workdir: {workdir} has no {SCENE_FILE}; it is not an lmpgran run directory")
     data = json.loads(path.read_text())
     data.pop("packing_key", None)
-    return scene_from_dict(data, where=str(path))
+    return _recorded_scene(data, str(path))
+
+
+def _recorded_scene(data: dict, where: str) -> Scene:
+    """A scene as lmpgran recorded it (in scene.json or run.json), private fields included."""
+    data = dict(data)
+    return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
 
 
 def checkpoint_step(path: Path) -> int | None:
@@ -116,7 +154,7 @@ def checkpoint_step(path: Path) -> int | None:
     try:
         lmp.command(f"read_restart {path}")
         return int(lmp.extract_global("ntimestep"))
-    except Exception:  # a checkpoint cut short by a kill is simply not usable
+    except Exception:  # a checkpoint that cannot be read is simply not usable
         return None
     finally:
         lmp.close()
@@ -153,62 +191,246 @@ def truncate_dump(path: Path, before_step: int) -> None:
             fh.truncate(cut)
 
 
+def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
+    """The last good checkpoint of ``workdir`` as (file name, step), with every output cut
+    back to it (thermo rows and profile blocks after it, dump frames from it on), so that the
+    run continued from it writes each row and frame once; None if there is no checkpoint.
+
+    Under MPI every rank must call :func:`latest_checkpoint` (it runs LAMMPS); only one may
+    call this.
+    """
+    workdir = Path(workdir)
+    found = latest_checkpoint(workdir)
+    if found is not None:
+        step = found[1]
+        truncate_thermo(workdir / THERMO_FILE, step)
+        truncate_strips(workdir / STRIPS_FILE, step)
+        truncate_dump(workdir / DUMP_FILE, step)
+    return found
+
+
 def _is_rank_zero(lmp) -> bool:
     return lmp.extract_setting("world_rank") == 0
 
 
-def execute(workdir: Path, *, resume: bool = False, progress: bool = True) -> None:
-    """Run the deck of ``workdir`` in this process (one rank of an MPI job, or serial)."""
+def _lammps_message(exc: BaseException) -> str:
+    """LAMMPS's one-line error, without its 'ERROR: ' prefix and 'Last input line' echo."""
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return re.sub(r"^ERROR( on proc \d+)?: ", "", first)
+
+
+def _command(lmp, command: str, where: str) -> None:
+    try:
+        lmp.command(command)
+    except Exception as exc:  # the lammps module raises plain Exception
+        raise LammpsError(f"LAMMPS: {_lammps_message(exc)} ({where}: {command.strip()})") from None
+
+
+class _Consensus:
+    """One MPI_Allreduce(MAX) per chunk, so every rank takes the same decisions (checkpoint,
+    stop, chunk length) although each sees its own clock and signals.
+
+    The wheel's LAMMPS links MPICH, whose ABI fixes these handle values (no mpi4py needed).
+    """
+
+    MPI_INT = 0x4C000405
+    MPI_MAX = 0x58000001
+
+    def __init__(self, lmp):
+        self.comm = lmp.lib.lammps_get_mpi_comm(lmp.lmp)
+        self.mpi = ctypes.CDLL(str(find_mpi_library())) if lmp.extract_setting("world_size") > 1 else None
+
+    def max(self, values: list[int]) -> list[int]:
+        if self.mpi is None:
+            return list(values)
+        send = (ctypes.c_int * len(values))(*values)
+        recv = (ctypes.c_int * len(values))()
+        if self.mpi.MPI_Allreduce(send, recv, len(values), self.MPI_INT, self.MPI_MAX, self.comm) != 0:
+            raise SimulationError("MPI_Allreduce failed between chunks")
+        return list(recv)
+
+
+class _StopRequest:
+    """Records STOP_SIGNAL (Slurm's pre-timeout warning) for the end of the current chunk."""
+
+    def __init__(self):
+        self.received = False
+        self._previous = None
+
+    def __enter__(self):
+        # Signal handlers can only be set from the main thread; elsewhere the signal keeps
+        # its default action.
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(STOP_SIGNAL, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.received = True
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(STOP_SIGNAL, self._previous)
+
+
+class _Checkpoints:
+    """The two checkpoint files: each new one is written under a temporary name, checked
+    healthy, then renamed over the older one, so the last good one is never lost."""
+
+    def __init__(self, workdir: Path, latest: str | None, rank0: bool):
+        self.workdir = workdir
+        self.rank0 = rank0
+        self.latest = latest
+
+    @staticmethod
+    def pending(step: int) -> str:
+        return PENDING_CHECKPOINT.replace("*", str(step))
+
+    def clear_pending(self) -> None:
+        if self.rank0:
+            for path in self.workdir.glob(PENDING_CHECKPOINT):
+                path.unlink(missing_ok=True)
+
+    def commit(self, step: int) -> None:
+        """Promote the pending checkpoint of ``step`` (rank 0 wrote it) to the older slot."""
+        target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
+        if self.rank0:
+            pending = self.workdir / self.pending(step)
+            with pending.open("rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(pending, self.workdir / target)
+        self.latest = target
+
+
+def _check_seconds(checkpoint_seconds) -> None:
+    if isinstance(checkpoint_seconds, bool) or not isinstance(checkpoint_seconds, (int, float)) \
+            or not 0 < checkpoint_seconds < math.inf:
+        raise InputError(f"checkpoint_seconds: must be a number > 0, got {checkpoint_seconds!r}")
+
+
+def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
+            checkpoint_seconds: float = CHECKPOINT_SECONDS, outcome: Path | None = None) -> None:
+    """Run the deck of ``workdir`` in this process (one rank of an MPI job, or serial).
+
+    The deck's setup runs command by command (a LAMMPS error names its deck line), then the
+    run goes in chunks. After each chunk every rank checks the run's health and, on the
+    scene's checkpoint interval, every ``checkpoint_seconds`` of wall time or on STOP_SIGNAL,
+    writes a checkpoint once the full health check has passed. On STOP_SIGNAL it then raises
+    :class:`RunStopped`. With ``outcome``, rank 0 also records an error that stops the run
+    there (for the process that launched the ranks).
+    """
+    _check_seconds(checkpoint_seconds)
     workdir = Path(workdir).resolve()
     scene = read_scene(workdir)
-    restart = None
-    if resume:
-        found = latest_checkpoint(workdir)
-        if found is not None:
-            restart, step = found
-            truncate_thermo(workdir / THERMO_FILE, step)
-            truncate_strips(workdir / STRIPS_FILE, step)
-            truncate_dump(workdir / DUMP_FILE, step)
-    deck = render_deck(scene, restart=restart)
     lammps = lammps_module()
     cwd = os.getcwd()
     os.chdir(workdir)
-    lmp = lammps.lammps(cmdargs=["-log", "log.lammps" if restart is None else "log.resume.lammps",
-                                 "-screen", "none", "-nocite"])
+    lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
         rank0 = _is_rank_zero(lmp)
-        lmp.commands_string(deck.setup)
-        start_step = int(lmp.extract_global("ntimestep"))
-        natoms = lmp.get_natoms()
-        total = deck.steps
-        chunk = max(scene.thermo_every, math.ceil(total / PROGRESS_CHUNKS))
-        bar = _progress_bar(scene, start_step, enabled=progress and rank0)
-        started = time.perf_counter()
-        step, first = start_step, True
-        while step < total:
-            target = min(total, step + chunk)
-            # start/stop span the whole of this execution, as one `run total upto` would.
-            lmp.command(f"run {target} upto start {start_step} stop {total} pre {'yes' if first else 'no'} post no")
-            first = False
-            step = int(lmp.extract_global("ntimestep"))
-            _health_check(lmp, scene, natoms)
-            if bar is not None:
-                bar.update(scene.progress_per_step * step - bar.n)
-        wall = time.perf_counter() - started
-        if bar is not None:
-            bar.close()
-        if rank0:
-            _write_json_atomic(workdir / ".execute.json", {
-                "wall_seconds": wall,
-                "steps_run": step - start_step,
-                "atoms": natoms,
-                "ranks": lmp.extract_setting("world_size"),
-                "lammps_version": lmp.version(),
-                "resumed_from": restart,
-            })
+        if rank0:  # records of an earlier execution
+            workdir.joinpath(EXECUTION_RECORD).unlink(missing_ok=True)
+            if outcome is not None:
+                outcome.unlink(missing_ok=True)
+        found = None
+        if resume:
+            found = prepare_resume(workdir) if rank0 else latest_checkpoint(workdir)
+        restart = None if found is None else found[0]
+        deck = render_deck(scene, restart=restart)
+        deck_name = DECK_NAME if restart is None else RESUME_DECK
+        if rank0 and restart is not None:
+            workdir.joinpath(RESUME_DECK).write_text(deck.text)  # the lines errors refer to
+        lmp.command("log log.lammps" if restart is None else "log log.resume.lammps append")
+        for number, line in enumerate(deck.setup.splitlines(), 1):
+            _command(lmp, line, f"{deck_name} line {number}")
+        checkpoints = _Checkpoints(workdir, restart, rank0)
+        checkpoints.clear_pending()
+        # The deck's own checkpoint interval, to pending files: the same steps as `lmp -in`
+        # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
+        lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
+        _run_chunks(lmp, scene, deck.steps, checkpoints, rank0=rank0, progress=progress,
+                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart)
+    except tuple(_OUTCOMES.values()) as exc:
+        if outcome is not None and rank0:
+            _write_json_atomic(outcome, {"type": type(exc).__name__, "message": str(exc)})
+        raise
     finally:
         lmp.close()
         os.chdir(cwd)
+
+
+def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, rank0: bool,
+                progress: bool, checkpoint_seconds: float, resumed_from: str | None) -> None:
+    start = step = int(lmp.extract_global("ntimestep"))
+    natoms = lmp.get_natoms()
+    unit = scene.output_every  # every chunk ends on a multiple, so it may become a checkpoint
+    progress_units = max(1, math.ceil(total / PROGRESS_CHUNKS / unit))
+    chunk_units = progress_units
+    consensus = _Consensus(lmp)
+    bar = _progress_bar(scene, start, enabled=progress and rank0)
+    started = last_checkpoint = last_health = time.perf_counter()
+    chunks_unchecked, health_seconds, checks, measured = 0, 0.0, 0, {}
+    pre = "yes"
+    with _StopRequest() as stop, contextlib.ExitStack() as closing:
+        if bar is not None:
+            closing.callback(bar.close)
+        while step < total:
+            next_checkpoint = (step // scene.checkpoint_every + 1) * scene.checkpoint_every
+            target = min(total, step + chunk_units * unit, next_checkpoint)
+            chunk_started = time.perf_counter()
+            # start/stop span the whole of this execution, as one `run total upto` would.
+            _command(lmp, f"run {target} upto start {start} stop {total} pre {pre} post no",
+                     f"run to step {target}")
+            pre = "no"
+            chunk_seconds = time.perf_counter() - chunk_started
+            chunk_steps, step = target - step, int(lmp.extract_global("ntimestep"))
+            _quick_check(lmp, scene, natoms)
+            now = time.perf_counter()
+            # A chunk short enough that a signal or a wall-time checkpoint never waits long.
+            fits = int(MAX_CHUNK_SECONDS * chunk_steps / max(chunk_seconds, 1e-9) / unit)
+            stopping, timed, health_due, neg_units = consensus.max([
+                int(stop.received), int(now - last_checkpoint >= checkpoint_seconds),
+                int(chunks_unchecked + 1 >= HEALTH_CHUNKS or now - last_health >= HEALTH_SECONDS),
+                -max(1, min(progress_units, fits)),
+            ])
+            chunk_units = -neg_units
+            periodic = step % scene.checkpoint_every == 0
+            checkpoint = step < total and (periodic or timed or stopping)
+            if checkpoint or health_due or step >= total:
+                check_started = time.perf_counter()
+                measured = health.check(lmp, natoms=natoms, youngs_modulus=scene.material.youngs_modulus,
+                                        dt_fraction=scene.dt_fraction,
+                                        periodic_y=scene.lees_edwards is not None,
+                                        kinetic_scale=scene.kinetic_scale)
+                last_health, chunks_unchecked = time.perf_counter(), 0
+                health_seconds += last_health - check_started
+                checks += 1
+            else:
+                chunks_unchecked += 1
+            if checkpoint:
+                if not periodic:  # noinit: between chunks the system is set up; leave it as it is
+                    _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
+                checkpoints.commit(step)
+                last_checkpoint = time.perf_counter()
+            if bar is not None:
+                bar.update(scene.progress_per_step * step - bar.n)
+            if stopping and step < total:
+                raise RunStopped(
+                    f"{STOP_SIGNAL.name} received: stopped at {scene.progress_name} "
+                    f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
+                    f"{checkpoints.latest}; continue with: lmpgran run --resume {checkpoints.workdir}")
+    wall = time.perf_counter() - started
+    checkpoints.clear_pending()
+    if rank0:
+        _write_json_atomic(checkpoints.workdir / EXECUTION_RECORD, {
+            "wall_seconds": wall,
+            "steps_run": step - start,
+            "atoms": natoms,
+            "ranks": lmp.extract_setting("world_size"),
+            "lammps_version": lmp.version(),
+            "resumed_from": resumed_from,
+            # The full health checks: how many, their cost, and the last one's measurements.
+            "health": {"checks": checks, "seconds": health_seconds, "last": measured},
+        })
 
 
 def _progress_bar(scene: Scene, start_step: int, enabled: bool):
@@ -224,7 +446,9 @@ def _progress_bar(scene: Scene, start_step: int, enabled: bool):
     return bar
 
 
-def _health_check(lmp, scene: Scene, natoms: int) -> None:
+def _quick_check(lmp, scene: Scene, natoms: int) -> None:
+    """The checks of every chunk: no atom lost, and the watched variable finite (it is a
+    box-wide average, so one NaN grain makes it NaN)."""
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
@@ -237,49 +461,96 @@ def _health_check(lmp, scene: Scene, natoms: int) -> None:
 
 
 def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bool = True,
-        ranks: int = 1, cache: Path | None = None) -> RunResult:
+        ranks: int = 1, cache: Path | None = None,
+        checkpoint_seconds: float = CHECKPOINT_SECONDS) -> RunResult:
     """Run a scene in ``workdir`` and return its steady results.
 
     ``ranks`` > 1 runs the same in-process runner under the wheel's ``mpirun -np ranks``.
-    With ``resume``, an unfinished run continues from its last checkpoint.
+    With ``resume``, an unfinished run continues from its last checkpoint (a finished one is
+    returned as it is). Checkpoints are written on the scene's interval and every
+    ``checkpoint_seconds`` of wall time; STOP_SIGNAL writes one and raises RunStopped.
     """
     if not isinstance(ranks, int) or isinstance(ranks, bool) or ranks < 1:
         raise InputError(f"ranks: must be an integer >= 1, got {ranks!r}")
+    _check_seconds(checkpoint_seconds)
     workdir = Path(workdir)
     if resume and workdir.joinpath(RUN_RECORD).exists():
         return result_of(workdir)  # finished runs are never rerun
     if resume and workdir.joinpath(SCENE_FILE).exists():
         if read_scene(workdir) != scene:
             raise InputError(f"workdir: {workdir} holds a different scene; cannot resume it with this one")
+        if workdir.joinpath(EXECUTION_RECORD).exists():
+            return finish(scene, workdir)  # it ran to the end; only its results were not written
     else:
         prepare_run_directory(scene, workdir, cache=cache)
     if ranks == 1:
-        execute(workdir, resume=resume, progress=progress)
+        execute(workdir, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds)
     else:
-        _execute_mpi(workdir, ranks, resume=resume, progress=progress)
-    return _finish(scene, workdir)
+        _execute_mpi(workdir, ranks, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds)
+    return finish(scene, workdir)
 
 
-def resume(workdir: str | Path, *, progress: bool = True, ranks: int = 1) -> RunResult:
+def resume(workdir: str | Path, *, progress: bool = True, ranks: int = 1,
+           checkpoint_seconds: float = CHECKPOINT_SECONDS) -> RunResult:
     """Continue the run in ``workdir`` from its last checkpoint (or return it if finished)."""
     workdir = Path(workdir)
-    return run(read_scene(workdir), workdir, resume=True, progress=progress, ranks=ranks)
+    return run(read_scene(workdir), workdir, resume=True, progress=progress, ranks=ranks,
+               checkpoint_seconds=checkpoint_seconds)
 
 
-def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool) -> None:
+@contextlib.contextmanager
+def forwarding_stop_signal(proc: subprocess.Popen | None):
+    """While ``proc`` runs, pass STOP_SIGNAL on to it (mpirun and srun pass it to their ranks,
+    which checkpoint and stop together); with None, ignore the signal rather than die of it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    handler = signal.SIG_IGN if proc is None else (lambda signum, frame: proc.send_signal(signum))
+    previous = signal.signal(STOP_SIGNAL, handler)
+    try:
+        yield
+    finally:
+        signal.signal(STOP_SIGNAL, previous)
+
+
+def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool,
+                 checkpoint_seconds: float) -> None:
     cmd = [str(mpirun_executable()), "-np", str(ranks), sys.executable, "-m", "lmpgran.engine",
-           str(workdir)]
+           str(workdir), "--checkpoint-seconds", repr(float(checkpoint_seconds))]
     if resume:
         cmd.append("--resume")
     if not progress:
         cmd.append("--no-progress")
-    done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=None)
-    if done.returncode != 0:
-        raise SimulationError(f"mpirun -np {ranks} exited with status {done.returncode}; see {workdir}/log.lammps")
+    outcome = workdir / OUTCOME_FILE
+    outcome.unlink(missing_ok=True)
+    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL) as proc, forwarding_stop_signal(proc):
+        returncode = proc.wait()
+    raise_outcome(workdir)
+    if returncode != 0:
+        raise SimulationError(f"mpirun -np {ranks} exited with status {returncode}; see {workdir}/log.lammps")
 
 
-def _finish(scene: Scene, workdir: Path) -> RunResult:
-    executed = json.loads(workdir.joinpath(".execute.json").read_text())
+#: The errors an MPI worker hands back to its launcher (see _worker_main).
+_OUTCOMES = {cls.__name__: cls for cls in (RunStopped, LammpsError, SimulationError, InputError)}
+
+
+def raise_outcome(workdir: Path) -> None:
+    """Raise the error an engine worker of ``workdir`` stopped with, if it recorded one."""
+    path = Path(workdir) / OUTCOME_FILE
+    if path.exists():
+        error = json.loads(path.read_text())
+        path.unlink()
+        raise _OUTCOMES[error["type"]](error["message"])
+
+
+def finish(scene: Scene, workdir: str | Path) -> RunResult:
+    """Write run.json (and the steady profiles) of a run whose execution reached its last step.
+
+    For runners other than :func:`run` (e.g. a site's ``lmp`` on the standalone deck): they
+    write EXECUTION_RECORD first, then call this.
+    """
+    workdir = Path(workdir)
+    executed = json.loads(workdir.joinpath(EXECUTION_RECORD).read_text())
     thermo = read_thermo(workdir / THERMO_FILE, scene.thermo_columns)
     steady, reported = scene.steady_report(thermo, workdir)
     previous = workdir / RUN_RECORD
@@ -296,6 +567,7 @@ def _finish(scene: Scene, workdir: Path) -> RunResult:
         "wall_seconds": executed["wall_seconds"],
         "steps_run": executed["steps_run"],
         "resumed_from": executed["resumed_from"],
+        "health": executed.get("health"),
         "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
         "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
         **reported,
@@ -315,19 +587,28 @@ def result_of(workdir: str | Path) -> RunResult:
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
     record = json.loads(path.read_text())
     steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
-    columns = scene_from_dict(record["scene"]).thermo_columns
+    columns = _recorded_scene(record["scene"], str(path)).thermo_columns
     return RunResult(workdir=workdir, thermo=read_thermo(workdir / THERMO_FILE, columns), steady=steady,
                      record=record, profiles=read_profiles(workdir))
 
 
 def _worker_main(argv: list[str] | None = None) -> int:
-    """Entry point of each MPI rank: ``python -m lmpgran.engine WORKDIR``."""
+    """Entry point of each MPI rank: ``python -m lmpgran.engine WORKDIR``.
+
+    An error that stops the run is handed to the launcher through OUTCOME_FILE, so that it
+    reaches the user as the same one-line error as a serial run's.
+    """
     parser = argparse.ArgumentParser(prog="python -m lmpgran.engine")
     parser.add_argument("workdir", type=Path)
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--checkpoint-seconds", type=float, default=CHECKPOINT_SECONDS)
     args = parser.parse_args(argv)
-    execute(args.workdir, resume=args.resume, progress=not args.no_progress)
+    try:
+        execute(args.workdir, resume=args.resume, progress=not args.no_progress,
+                checkpoint_seconds=args.checkpoint_seconds, outcome=args.workdir.resolve() / OUTCOME_FILE)
+    except tuple(_OUTCOMES.values()) as exc:
+        return STOPPED_STATUS if isinstance(exc, RunStopped) else 3
     return 0
 
 

@@ -17,6 +17,10 @@ from .errors import SimulationError
 #: Largest overlap, in mean diameters, that a healthy dense flow shows (P/E ~ 1e-3 at the
 #: paper's E = 1000 P; the worst contacts reach a few times that).
 MAX_OVERLAP = 0.1
+#: Largest kinetic energy per grain, over the scene's expected scale (its ``kinetic_scale``,
+#: a grain at the confining velocity sqrt(P/rho) or the wall speed): measured at most ~1 (the
+#: wall flows' start-up, plane shear at I = 0.3), while a blow-up grows without bound.
+MAX_KINETIC_RATIO = 100.0
 
 
 def box_matrix(lmp) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +68,10 @@ def largest_overlap(positions: np.ndarray, radii: np.ndarray, h: np.ndarray, ori
 
 def check(lmp, *, natoms: int, youngs_modulus: float, dt_fraction: float, periodic_y: bool = True,
           kinetic_scale: float | None = None) -> dict:
-    """Raise SimulationError if the run is unhealthy; else return what was measured."""
+    """Raise SimulationError if the run is unhealthy; else return what was measured.
+
+    With ``kinetic_scale`` the deck must define ``ke_per_grain`` (current at this step).
+    """
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
@@ -84,11 +91,12 @@ def check(lmp, *, natoms: int, youngs_modulus: float, dt_fraction: float, period
         )
     measured = {"max_overlap": overlap}
     if kinetic_scale is not None:
-        ke = lmp.extract_variable("ke_fluct")
-        if not math.isfinite(ke) or ke > 1e4 * kinetic_scale:
+        ke = lmp.extract_variable("ke_per_grain")
+        if not math.isfinite(ke) or ke > MAX_KINETIC_RATIO * kinetic_scale:
             raise SimulationError(
-                f"kinetic energy {ke:.3g} per grain is {ke / kinetic_scale:.3g}x its expected scale: "
-                f"the run is blowing up (dt_fraction={dt_fraction:g})"
+                f"kinetic energy {ke:.3g} per grain is {ke / kinetic_scale:.3g}x its expected scale "
+                f"{kinetic_scale:.3g}: the run is blowing up (timestep too large for "
+                f"E={youngs_modulus:g}? dt_fraction={dt_fraction:g})"
             )
         measured["kinetic_energy"] = ke
     return measured

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .decks import PACKING_DATA, render_packing_deck
+from .decks import PACKING_DATA, PACKING_DT_FRACTION, render_packing_deck
 from .errors import SimulationError
 from .lammps_env import lammps_module
 from .scenes import PlaneShear
@@ -32,7 +32,9 @@ PRESSURE_TOLERANCE = 0.02
 #: Kinetic energy per grain, in P d^2, below which the packing counts as at rest.
 REST_KINETIC_ENERGY = 1e-4
 CHUNK_STEPS = 1000
-MAX_CHUNKS = 400
+#: Longest compression, in d sqrt(rho/P): the box shrinks at a capped rate, so the time it
+#: takes is set by the pressure, and stiffer grains (shorter steps) need more steps for it.
+MAX_TIME = 400.0
 #: Lattice spacing over the largest diameter: the start is loose (phi ~ 0.5) and overlap-free.
 LATTICE_GAP = 1.05
 
@@ -123,7 +125,8 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
     try:
         os.chdir(workdir)
         lmp.commands_string(deck)
-        for chunk in range(1, MAX_CHUNKS + 1):
+        max_chunks = math.ceil(MAX_TIME / (CHUNK_STEPS * PACKING_DT_FRACTION * scene.collision_time))
+        for chunk in range(1, max_chunks + 1):
             lmp.command(f"run {CHUNK_STEPS}")
             pxx, pyy = lmp.extract_variable("Pxx"), lmp.extract_variable("Pyy")
             ke = lmp.extract_variable("ke_per_grain")
@@ -134,7 +137,7 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
                 break
         else:
             raise SimulationError(
-                f"packing: not settled after {MAX_CHUNKS * CHUNK_STEPS} steps "
+                f"packing: not settled after {max_chunks * CHUNK_STEPS} steps "
                 f"(Pxx={pxx:.3f}, Pyy={pyy:.3f}, ke/grain={ke:.2e})"
             )
         lmp.command("velocity all set 0.0 0.0 0.0")

@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from .scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
-from .thermo import Estimate, block_average
+from .thermo import Estimate, block_average, replace_text
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
@@ -164,7 +164,7 @@ def truncate_strips(path: Path, last_step: int) -> None:
             keep = int(fields[0]) <= last_step
         if keep:
             kept.append(line)
-    path.write_text("".join(kept))
+    replace_text(path, "".join(kept))
 
 
 def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
@@ -252,7 +252,9 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
     if scene.profile_every and strips_path.exists():
         profiles = strip_profiles(scene, read_strips(strips_path), window, steady["gap"].mean)
         if profiles is not None:
-            profiles.to_parquet(Path(workdir) / PROFILES_FILE, index=False)
+            tmp = Path(workdir) / f".{PROFILES_FILE}.tmp"  # never a half-written table
+            profiles.to_parquet(tmp, index=False)
+            tmp.replace(Path(workdir) / PROFILES_FILE)
             extra["profiles"] = PROFILES_FILE
     extra["recording"] = recording(scene, profiles)
     return steady, extra

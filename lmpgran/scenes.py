@@ -27,6 +27,11 @@ from .errors import InputError
 
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
 MIN_STEPS_PER_COLLISION = 10.0
+#: With ``allow_unstable=True`` (tests of the health watch only) a timestep may reach one
+#: collision time, far past what integrates a contact stably.
+UNSTABLE_DT_FRACTION = 1.0
+#: Scene fields that a scene file or CLI flag may not set.
+PRIVATE_FIELDS = ("allow_unstable",)
 MIN_GRAINS = 50
 CONTACT_LAWS = ("granular", "hooke/history")
 
@@ -49,6 +54,25 @@ def _positive(name: str, value: Any) -> float:
     v = _number(name, value)
     _require(name, value, v > 0, "> 0")
     return v
+
+
+def _check_dt_fraction(value: Any, allow_unstable: bool) -> None:
+    f = _number("dt_fraction", value)
+    if allow_unstable is True:
+        _require("dt_fraction", value, 0 < f <= UNSTABLE_DT_FRACTION,
+                 f"in (0, {UNSTABLE_DT_FRACTION:g}] of the collision time")
+        return
+    fmax = 1.0 / MIN_STEPS_PER_COLLISION
+    _require("dt_fraction", value, 0 < f <= fmax,
+             f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
+
+
+def _to_dict(scene) -> dict:
+    out = dataclasses.asdict(scene)
+    if not scene.allow_unstable:
+        del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
+    out["kind"] = scene.kind
+    return out
 
 
 def _integer(name: str, value: Any, minimum: int) -> int:
@@ -157,6 +181,8 @@ class PlaneShear:
     seed: int = 1
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
+    #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
+    allow_unstable: bool = field(default=False, kw_only=True)
 
     kind = "plane-shear"
 
@@ -182,10 +208,7 @@ class PlaneShear:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
         _integer("seed", self.seed, 1)
-        f = _number("dt_fraction", self.dt_fraction)
-        fmax = 1.0 / MIN_STEPS_PER_COLLISION
-        _require("dt_fraction", self.dt_fraction, 0 < f <= fmax,
-                 f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
+        _check_dt_fraction(self.dt_fraction, self.allow_unstable)
         if not isinstance(self.material, Material):
             raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
         if self.timestep * self.rate > 1e-3:
@@ -247,15 +270,29 @@ class PlaneShear:
         return max(1, round(height / PROFILE_BIN))
 
     @property
+    def output_every(self) -> int:
+        """Steps between the ends of every averaged output (profile blocks, thermo rows):
+        checkpoints fall on its multiples, so a resumed run continues without a gap."""
+        return self.profile_every or self.thermo_every
+
+    @property
     def checkpoint_every(self) -> int:
-        # Whole thermo intervals (and profile blocks), so a resumed run continues without a gap.
-        unit = self.profile_every or self.thermo_every
+        unit = self.output_every
         return unit * max(1, round(self.steps_for(self.checkpoint_strain) / unit))
 
+    @property
+    def atoms(self) -> int:
+        """The atoms LAMMPS integrates."""
+        return self.grains
+
+    @property
+    def kinetic_scale(self) -> float:
+        """Expected kinetic energy per grain of the velocity fluctuations: a mean grain moving
+        at the confining velocity scale sqrt(P/rho), which dense flows (I < 1) stay below."""
+        return 0.5 * self.material.disc_mass(1.0) * self.pressure / self.material.density
+
     def to_dict(self) -> dict:
-        out = dataclasses.asdict(self)
-        out["kind"] = self.kind
-        return out
+        return _to_dict(self)
 
     # What the engine asks of every scene (see lmpgran.engine): progress, thermo, results.
     progress_name = "strain"
@@ -376,6 +413,8 @@ class _WallFlow:
     seed: int = 1
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
+    #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
+    allow_unstable: bool = field(default=False, kw_only=True)
 
     kind = "walls"
     progress_name = "time"
@@ -400,10 +439,7 @@ class _WallFlow:
         _positive("checkpoint_time", self.checkpoint_time)
         _positive("record_strain", self.record_strain)
         _integer("seed", self.seed, 1)
-        f = _number("dt_fraction", self.dt_fraction)
-        fmax = 1.0 / MIN_STEPS_PER_COLLISION
-        _require("dt_fraction", self.dt_fraction, 0 < f <= fmax,
-                 f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
+        _check_dt_fraction(self.dt_fraction, self.allow_unstable)
         if not isinstance(self.material, Material):
             raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
         if self.wall_speed * self.timestep > MAX_WALL_STEP:
@@ -469,15 +505,32 @@ class _WallFlow:
         return None if self.dump_time is None else self.steps_for(self.dump_time)
 
     @property
+    def output_every(self) -> int:
+        """Steps between the ends of every averaged output (profile blocks, thermo rows):
+        checkpoints fall on its multiples, so a resumed run continues both cleanly."""
+        return self.profile_every or self.thermo_every
+
+    @property
     def checkpoint_every(self) -> int:
-        # Whole profile blocks (or thermo intervals), so a resumed run continues both cleanly.
-        unit = self.profile_every or self.thermo_every
+        unit = self.output_every
         return unit * max(1, round(self.steps_for(self.checkpoint_time) / unit))
 
+    @property
+    def atoms(self) -> int:
+        """The atoms LAMMPS integrates: the flowing grains and both walls' grains."""
+        from .walls import wall_layout
+
+        return len(wall_layout(self).diameters)
+
+    @property
+    def kinetic_scale(self) -> float:
+        """Expected kinetic energy per flowing grain: a mean grain at the larger of the wall
+        speed and the confining velocity scale sqrt(P_w/rho)."""
+        speed = max(self.wall_speed, math.sqrt(self.wall_pressure / self.material.density))
+        return 0.5 * self.material.disc_mass(1.0) * speed**2
+
     def to_dict(self) -> dict:
-        out = dataclasses.asdict(self)
-        out["kind"] = self.kind
-        return out
+        return _to_dict(self)
 
     # What the engine asks of every scene.
     @property
@@ -578,16 +631,19 @@ Scene = PlaneShear | ShearWithGravity | Poiseuille
 
 SCENES = {cls.kind: cls for cls in (PlaneShear, ShearWithGravity, Poiseuille)}
 
-def _build(cls, data: dict, where: str):
-    names = {f.name for f in dataclasses.fields(cls)}
+def _build(cls, data: dict, where: str, **private):
+    names = {f.name for f in dataclasses.fields(cls)} - set(PRIVATE_FIELDS)
     unknown = sorted(set(data) - names)
     if unknown:
         raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(names))}")
-    return cls(**data)
+    return cls(**data, **private)
 
 
-def scene_from_dict(data: dict, where: str = "scene") -> Scene:
+def scene_from_dict(data: dict, where: str = "scene", *, allow_unstable: bool = False) -> Scene:
     """Build a scene from a plain mapping (a TOML table): ``kind`` picks the scene class.
+
+    ``allow_unstable`` is never read from the mapping (see PRIVATE_FIELDS): only code that
+    means it (a test, or the engine re-reading the scene.json of such a test) passes it.
 
     A ``material`` table changes only the keys it gives, on the scene's own default material
     (E = 2500 P for shear with gravity, as in Table 1; the paper's plane-shear E = 1000 P otherwise).
@@ -604,7 +660,8 @@ def scene_from_dict(data: dict, where: str = "scene") -> Scene:
         raise InputError(f"{where}.material: expected a table")
     default = next(f for f in dataclasses.fields(cls) if f.name == "material").default_factory()
     given = _build(Material, {**dataclasses.asdict(default), **material}, f"{where}.material")
-    return _build(cls, {**data, "material": given}, where)
+    extra = {"allow_unstable": True} if allow_unstable else {}
+    return _build(cls, {**data, "material": given}, where, **extra)
 
 
 def load_scene(path: str | Path) -> Scene:

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import __version__
-from .errors import InputError, SimulationError
+from .errors import InputError, RunStopped, SimulationError
 from .scenes import scene_from_dict
 
 STUDY_KEYS = {
@@ -474,6 +474,10 @@ def run_job(job: Job, *, lammps_cmd: str | None = None, launcher: str | None = N
                                 cache=cache)
         else:
             result = _run_launched(job, lammps_cmd=lammps_cmd, launcher=launcher, cache=cache)
+    except RunStopped as exc:  # not a failure: the next run of the job resumes it
+        _log(job, f"stopped: {exc}")
+        (job.directory / TASK_STATE).unlink(missing_ok=True)
+        raise
     except BaseException as exc:
         error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         _log(job, "failed:\n" + "".join(traceback.format_exception(exc)).rstrip())
@@ -502,30 +506,31 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
         engine.prepare_run_directory(job.scene, workdir, cache=cache)
     elif engine.read_scene(workdir) != job.scene:
         raise InputError(f"workdir: {workdir} holds a different scene than job {job.label!r}")
-    found = engine.latest_checkpoint(workdir)
+    if (workdir / engine.EXECUTION_RECORD).exists():
+        return engine.finish(job.scene, workdir)  # it ran to the end; only run.json is missing
     if launcher:
-        argv = shlex.split(launcher) + [sys.executable, "-m", "lmpgran.engine", str(workdir), "--no-progress"]
-        if found:
-            argv.append("--resume")
-        _launch(job, argv)
+        # The engine resumes from a checkpoint if there is one (and starts afresh if not).
+        argv = shlex.split(launcher) + [sys.executable, "-m", "lmpgran.engine", str(workdir), "--no-progress",
+                                        "--resume"]
+        try:
+            _launch(job, argv, forward_stop=True)
+        except SimulationError:
+            engine.raise_outcome(workdir)  # the engine's own one-line error, if it left one
+            raise
         _check_ranks(workdir, launcher)
-        return engine._finish(job.scene, workdir)
+        return engine.finish(job.scene, workdir)
     deck, log = DECK_NAME, "log.lammps"
+    found = engine.prepare_resume(workdir)  # the resume engine.execute does
     if found:
-        # The resume engine.execute does: drop output past the checkpoint, continue from it.
-        restart, step = found
-        engine.truncate_thermo(workdir / engine.THERMO_FILE, step)
-        engine.truncate_strips(workdir / engine.STRIPS_FILE, step)
-        engine.truncate_dump(workdir / engine.DUMP_FILE, step)
-        deck, log = "deck.resume.lmp", "log.resume.lammps"
-        (workdir / deck).write_text(render_deck(job.scene, restart=restart).text)
-    _launch(job, shlex.split(lammps_cmd) + ["-in", deck, "-log", log, "-nocite"])
+        deck, log = engine.RESUME_DECK, "log.resume.lammps"
+        (workdir / deck).write_text(render_deck(job.scene, restart=found[0]).text)
+    _launch(job, shlex.split(lammps_cmd) + ["-in", deck, "-log", log, "-nocite"], forward_stop=False)
     text = (workdir / log).read_text(errors="replace")
     loops = _LOOP.findall(text)
     if not loops:
         raise SimulationError(f"{workdir / log} has no 'Loop time' line: the run did not finish")
     version = _VERSION.search(text)
-    _write_json_atomic(workdir / ".execute.json", {
+    _write_json_atomic(workdir / engine.EXECUTION_RECORD, {
         "wall_seconds": sum(float(t) for t, _, _, _ in loops),
         "steps_run": sum(int(s) for _, _, s, _ in loops),
         "atoms": int(loops[-1][3]),
@@ -533,28 +538,37 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
         "lammps_version": version.group(1) if version else "unknown",
         "resumed_from": found[0] if found else None,
     })
-    return engine._finish(job.scene, workdir)
+    return engine.finish(job.scene, workdir)
 
 
 def _check_ranks(workdir: Path, launcher: str) -> None:
     """A launcher without the right MPI wiring starts N serial copies instead of one N-rank run."""
     expected = os.environ.get("SLURM_NTASKS") or os.environ.get("PBS_NP")
-    ranks = json.loads((workdir / ".execute.json").read_text())["ranks"]
+    from .engine import EXECUTION_RECORD
+
+    ranks = json.loads((workdir / EXECUTION_RECORD).read_text())["ranks"]
     if expected and int(expected) != ranks:
         raise SimulationError(f"--launcher {launcher!r} started {expected} separate runs of {ranks} rank(s), "
                               f"not one run on {expected} ranks; with the lammps wheel's MPICH use "
                               f"'srun --mpi=pmi2' or 'mpirun'")
 
 
-def _launch(job: Job, argv: list[str]) -> None:
+def _launch(job: Job, argv: list[str], *, forward_stop: bool) -> None:
+    """Run ``argv`` in the job's directory. With ``forward_stop`` the engine's stop signal is
+    passed on (lmpgran's runner checkpoints and stops); else it is ignored (a site's lmp would
+    die of it, and writes its own checkpoints anyway)."""
+    from .engine import forwarding_stop_signal
+
     _log(job, "$ " + shlex.join(argv))
     with (job.directory / TASK_LOG).open("a") as log:
         try:
-            done = subprocess.run(argv, cwd=job.directory, stdout=log, stderr=subprocess.STDOUT)
+            proc = subprocess.Popen(argv, cwd=job.directory, stdout=log, stderr=subprocess.STDOUT)
         except FileNotFoundError:
             raise SimulationError(f"{argv[0]}: command not found") from None
-    if done.returncode != 0:
-        raise SimulationError(f"{shlex.join(argv[:3])}... exited with status {done.returncode}; "
+        with proc, forwarding_stop_signal(proc if forward_stop else None):
+            returncode = proc.wait()
+    if returncode != 0:
+        raise SimulationError(f"{shlex.join(argv[:3])}... exited with status {returncode}; "
                               f"see {job.directory / TASK_LOG}")
 
 
@@ -742,17 +756,9 @@ def _figure(table, path: Path, title: str) -> None:
 
 # ---- cost --------------------------------------------------------------------------------
 
-def scene_atoms(scene) -> int:
-    """The atoms LAMMPS integrates: the grains, and the wall grains of a scene with walls."""
-    if hasattr(scene, "grains"):
-        return scene.grains
-    derived = scene.derived()
-    return derived["flow_grains"] + sum(derived["wall_grains"].values())
-
-
 def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length."""
-    atoms = scene_atoms(job.scene)
+    atoms = job.scene.atoms
     atom_steps = atoms * job.scene.steps
     out = {"label": job.label, "grains": atoms, "steps": job.scene.steps,
            "atom_steps": atom_steps, "core_hours": atom_steps / rate / 3600.0}

@@ -67,7 +67,7 @@ def test_slurm_script_reads_like_a_hand_written_one(study, tmp_path):
     assert directives == ["#SBATCH --job-name=tiny-sim", "#SBATCH --array=0-3", "#SBATCH --ntasks=1",
                           "#SBATCH --time=0-01:30:00",
                           f"#SBATCH --output={(tmp_path / 'sub').resolve()}/logs/sim-%A_%a.out",
-                          "#SBATCH --partition=debug"]
+                          "#SBATCH --signal=B:USR1@120", "#SBATCH --partition=debug"]
     assert "\nmodule load lammps/2Aug2023\n" in sim
     assert "study task" in sim and "\"$SLURM_ARRAY_TASK_ID\" --lammps-cmd 'srun lmp'" in sim
     assert "\n\n\n" not in sim

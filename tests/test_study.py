@@ -274,9 +274,11 @@ def test_local_study_runs_resumes_and_collects(tmp_path):
         assert table[col].notna().all() and (table[col] > 0).all(), col
     assert table["I"].to_numpy() == pytest.approx([0.05, 0.1], rel=0.15)
 
-    # An unfinished job (no run.json, a checkpoint on disk) resumes from its checkpoint.
+    # An unfinished job (killed mid-run: no run.json, no execution record, a checkpoint on
+    # disk) resumes from its checkpoint.
     job = study.jobs[0]
-    job.directory.joinpath("run.json").unlink()
+    for name in ("run.json", ".execute.json"):
+        job.directory.joinpath(name).unlink()
     assert job_states(study)[job.key].detail == "resumes from checkpoint"
     result = run_job(job)
     assert result.record["resumed_from"] is not None

@@ -96,10 +96,12 @@ def _table_format(requested):
 
 def _write(frame: pd.DataFrame, out: Path, name: str, fmt: str) -> Path:
     path = out / f"{name}.{fmt}"
+    tmp = out / f".{name}.{fmt}.tmp"  # renamed when complete: never a half-written table
     if fmt == "parquet":
-        frame.to_parquet(path, index=False)
+        frame.to_parquet(tmp, index=False)
     else:
-        frame.to_csv(path, index=False)
+        frame.to_csv(tmp, index=False)
+    tmp.replace(path)
     return path
 
 
@@ -173,7 +175,9 @@ def _analyze(args) -> int:
         "skipped": reader.skipped,
         "tables": [p.name for p in written],
     }
-    args.out.joinpath(SUMMARY).write_text(json.dumps(summary, indent=2))
+    tmp = args.out / f".{SUMMARY}.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    tmp.replace(args.out / SUMMARY)
     print(f"wrote {', '.join(p.name for p in written)} and {SUMMARY} to {args.out} ({len(per_frame)} frames)")
     _skipped_error(u, f"results for the other {len(per_frame)} frames are in {args.out}")
     return 0

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from ..decks import render_deck
-from ..engine import resume, run
+from ..engine import CHECKPOINT_SECONDS, SCENE_FILE, resume, run
 from ..errors import InputError
 from ..presets import PRESETS, preset
 from ..scenes import Material, PlaneShear, Scene, load_scene
@@ -47,8 +47,9 @@ def _convert(flag: str, text: str, kind: type):
         raise InputError(f"--{flag.replace('_', '-')}: expected {what}, got {text!r}") from None
 
 
-def _add_scene_arguments(p) -> None:
-    p.add_argument("scene", help="'plane-shear', a Table 1 preset (see 'lmpgran presets'), or a scene TOML file")
+def _add_scene_arguments(p, optional: bool = False) -> None:
+    p.add_argument("scene", nargs="?" if optional else None,
+                   help="'plane-shear', a Table 1 preset (see 'lmpgran presets'), or a scene TOML file")
     p.add_argument("--quick", action="store_true",
                    help="with a preset: its scaled-down variant (H = 20d, shorter run)")
     g = p.add_argument_group("plane shear")
@@ -104,17 +105,19 @@ def describe(scene: Scene) -> str:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="run a scene or preset in-process (serial or MPI) and print its steady results")
-    _add_scene_arguments(p)
+    p = subparsers.add_parser("run", help="run a scene or preset in-process (serial or MPI) and print its steady results",
+                              description="Checkpoints go to the run directory on the scene's interval and every "
+                                          "--checkpoint-seconds; SIGUSR1 writes one and stops (exit status 75).")
+    _add_scene_arguments(p, optional=True)
     p.add_argument("--out", type=Path, help="run directory (default: runs/<scene>-<hash>)")
-    p.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks (runs under mpirun)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the unfinished run in DIR from its last checkpoint (instead of a scene)")
+    _add_run_options(p)
     p.set_defaults(func=_run)
 
     r = subparsers.add_parser("resume", help="continue an unfinished run from its last checkpoint")
     r.add_argument("workdir", type=Path)
-    r.add_argument("--np", dest="ranks", default="1", metavar="K")
-    r.add_argument("--no-progress", action="store_true")
+    _add_run_options(r)
     r.set_defaults(func=_resume)
 
     d = subparsers.add_parser("deck", help="write the standalone LAMMPS deck of a scene (runs nothing)")
@@ -129,6 +132,20 @@ def register(subparsers) -> None:
     demo.set_defaults(func=_demo)
 
 
+def _add_run_options(p) -> None:
+    p.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks (runs under mpirun)")
+    p.add_argument("--checkpoint-seconds", default=str(CHECKPOINT_SECONDS), metavar="S",
+                   help=f"also checkpoint every S seconds of wall time (default {CHECKPOINT_SECONDS:g})")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def _checkpoint_seconds(text: str) -> float:
+    seconds = _convert("checkpoint_seconds", text, float)
+    if not (seconds > 0 and seconds < float("inf")):
+        raise InputError(f"--checkpoint-seconds: must be a number > 0, got {text!r}")
+    return seconds
+
+
 def _ranks(text: str) -> int:
     ranks = _convert("np", text, int)
     if ranks < 1:
@@ -137,17 +154,30 @@ def _ranks(text: str) -> int:
 
 
 def _run(args) -> int:
+    if args.resume is not None:
+        flags = [f for f in (*SCENE_FLAGS, *MATERIAL_FLAGS) if getattr(args, f) is not None]
+        if args.scene is not None or args.out is not None or args.quick or flags:
+            raise InputError("--resume: give the run directory alone (its scene is in it), "
+                             "without a scene or --out")
+        args.workdir = args.resume
+        return _resume(args)
+    if args.scene is None:
+        raise InputError("scene: give a scene ('plane-shear', a preset or a .toml file), or --resume DIR")
     scene = scene_from_args(args)
     ranks = _ranks(args.ranks)
+    seconds = _checkpoint_seconds(args.checkpoint_seconds)
     workdir = args.out or default_run_directory(scene)
     print(f"{describe(scene)} -> {workdir}")
-    result = run(scene, workdir, progress=not args.no_progress, ranks=ranks)
+    result = run(scene, workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print(result.summary())
     return 0
 
 
 def _resume(args) -> int:
-    result = resume(args.workdir, progress=not args.no_progress, ranks=_ranks(args.ranks))
+    ranks, seconds = _ranks(args.ranks), _checkpoint_seconds(args.checkpoint_seconds)
+    if not (args.workdir / SCENE_FILE).exists():
+        raise InputError(f"--resume: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
+    result = resume(args.workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print(result.summary())
     return 0
 
