@@ -566,7 +566,6 @@ class _WallFlow:
             "thermo_every": self.thermo_every,
             "profile_every": self.profile_every,
             "dump_every": self.dump_every,
-            "profile_every": self.profile_every,
             "checkpoint_every": self.checkpoint_every,
         }
 

@@ -126,7 +126,7 @@ def register(subparsers) -> None:
     d.add_argument("--stdout", action="store_true", help="print the deck instead (no packing)")
     d.set_defaults(func=_deck)
 
-    demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (about 1-2 min)")
+    demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (under a minute on 2 cores)")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))
     demo.add_argument("--no-progress", action="store_true")
     demo.set_defaults(func=_demo)
