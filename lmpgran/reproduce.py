@@ -7,6 +7,7 @@ output directory; where the reduced study cannot resolve a number, the report sa
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -238,8 +239,12 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool =
               "", _table(scene_needs())]
     if accuracy:
         lines += section_accuracy(out / "accuracy", plan)
-    lines += ["", f"Report built in {time.perf_counter() - started:.0f} s of wall time (runs already "
-                  "finished in this directory are reused, not rerun)."]
+    records = [json.loads(p.read_text()) for p in out.rglob("run.json")]
+    wall = sum(r["wall_seconds"] for r in records)
+    atom_steps = sum(r["atom_steps_per_second"] * r["wall_seconds"] for r in records)
+    lines += ["", f"Cost: the {len(records)} runs in this directory took {wall / 60:.1f} min of wall time "
+                  f"({atom_steps:.3g} atom-steps); this report took {time.perf_counter() - started:.0f} s "
+                  "to build, reusing the runs already finished here."]
     report = out / "report.md"
     tmp = out / ".report.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")
@@ -363,8 +368,9 @@ def section_numbers(fit, scaling: dict, comparisons, plan: Plan) -> list[str]:
     if plan.name == "quick":
         notes.append("The quick study is reduced (1000 grains instead of 10,000, strains of 5 instead of 50, "
                      "I from 0.01 to 0.1 instead of 5·10⁻⁴ to 0.1, two short wall runs): α comes from one "
-                     "decade of I and ⟨ξ⟩/⟨ℓ⟩ from two runs, so their error bars are wide or missing; b and μ0 "
-                     "are resolved. ⟨ξ⟩ and ⟨ℓ⟩ are the models' length scales on the measured stresses "
+                     "decade of I and ⟨ξ⟩/⟨ℓ⟩ from two runs, so their error bars are wide or missing. μ0 and b "
+                     "are resolved, but a straight line through 0.01 ≤ I ≤ 0.1 need not give the μ0 of a "
+                     "fit that reaches I = 5·10⁻⁴, as the paper's does; the full study settles it. ⟨ξ⟩ and ⟨ℓ⟩ are the models' length scales on the measured stresses "
                      "(ξ = A d/√|μ−μ0|, ℓ = min(d/√I, distance to a wall or to μ = 0)).")
     return notes
 
