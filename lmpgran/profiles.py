@@ -171,9 +171,9 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
     """Profiles averaged over the profile blocks lying wholly inside the steady window.
 
     ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
-    bottom wall's centre line), ``phi``, ``vx``, ``sxx``, ``syy``, ``sxy`` (compressive
-    positive), ``mu`` = |sxy|/syy, ``shear_rate`` = d vx/dy, ``I`` = |shear_rate| d /
-    sqrt(syy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
+    bottom wall's centre line), ``phi``, ``vx``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy`` (compressive
+    positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
+    ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
     grains' mean radius) and ``reported`` (a flowing strip that met the recording target
     ``scene.record_strain``). ``attrs`` hold the number of blocks and the window time.
     """
@@ -198,10 +198,11 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
     with np.errstate(invalid="ignore", divide="ignore"):
         out["vx"] = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
         for a in ("xx", "yy", "xy"):
-            out[f"s{a}"] = -sums[f"s_{a}"] / strip_area
-        out["mu"] = np.abs(out["sxy"]) / out["syy"]
+            out[f"sigma_{a}"] = -sums[f"s_{a}"] / strip_area
+        out["P"] = out["sigma_yy"]
+        out["mu"] = np.abs(out["sigma_xy"]) / out["sigma_yy"]
         out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
-        out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["syy"] / scene.material.density)
+        out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
     out["strain"] = np.abs(out["shear_rate"]) * window_time
     # Within a mean wall-grain radius of a wall's centre line a strip is part wall.
     wall_radius = WALL_GRAIN_DIAMETER / 2
@@ -279,7 +280,8 @@ def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
 
     Each strip's stress is -(sum of per-atom stress) / (strip area), compressive positive like
     the thermo pressure, with the strip area = count / number density of that block.
-    Columns: ``y``, ``sxx``, ``syy``, ``sxy``, ``mu`` = -sxy/syy (the thermo's mu).
+    Columns: ``y``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy``, ``P`` = ``sigma_yy``, ``mu`` =
+    -sigma_xy/sigma_yy (the thermo's mu).
     """
     strips = read_strips(Path(workdir) / STRIPS_FILE, SHEAR_STRIP_COLUMNS)
     first_step = scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6
@@ -288,13 +290,14 @@ def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
         return None
     area = inside["count"] / inside["number_density"]
     for a in ("xx", "yy", "xy"):
-        inside[f"s{a}"] = -inside[f"s_{a}"] / area
+        inside[f"sigma_{a}"] = -inside[f"s_{a}"] / area
     inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / "packing.data")
-    mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sxx", "syy", "sxy"]].mean()
+    mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sigma_xx", "sigma_yy", "sigma_xy"]].mean()
     out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
-    for a in ("sxx", "syy", "sxy"):
+    for a in ("sigma_xx", "sigma_yy", "sigma_xy"):
         out[a] = mean[a].to_numpy()
-    out["mu"] = -out["sxy"] / out["syy"]
+    out["P"] = out["sigma_yy"]
+    out["mu"] = -out["sigma_xy"] / out["sigma_yy"]
     out.attrs["blocks"] = int(inside["step"].nunique())
     return out
 

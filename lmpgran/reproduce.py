@@ -267,8 +267,8 @@ def section_fig1(result, figures: Path) -> list[str]:
     kinematics = StripProfiles(universe.atoms).run(frames=frames).results.profile
     rate = result.record["lees_edwards"]["shear_rate"]
     fig, (ax_s, ax_f) = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True, constrained_layout=True)
-    for column, label in (("sxx", r"$\sigma_{xx}$"), ("syy", r"$\sigma_{yy}$"), ("sxy", r"$-\sigma_{xy}$")):
-        values = -stress[column] if column == "sxy" else stress[column]
+    for column, label in (("sigma_xx", r"$\sigma_{xx}$"), ("sigma_yy", r"$\sigma_{yy}$"), ("sigma_xy", r"$-\sigma_{xy}$")):
+        values = -stress[column] if column == "sigma_xy" else stress[column]
         ax_s.plot(values, stress["y"], "o-", ms=3, lw=0.8, label=label)
     ax_s.set_xlabel("stress / P")
     ax_s.set_ylabel("y / d")
@@ -285,8 +285,8 @@ def section_fig1(result, figures: Path) -> list[str]:
     return ["", "## Fig. 1(c–d): plane shear at I = 0.01", "",
             f"{scene['grains']} grains, strain {scene['strain']:g} (steady after {scene['transient_strain']:g}), "
             f"strips of about 0.5d averaged over {stress.attrs.get('blocks', '?')} blocks and {len(frames)} snapshots.",
-            f"Layer means: σxx = {stress['sxx'].mean():.3f}, σyy = {stress['syy'].mean():.3f}, "
-            f"−σxy = {-stress['sxy'].mean():.3f} (P = 1); F_xy/γ̇ = {kinematics['shear_rate'].mean() / rate:.3f}, "
+            f"Layer means: σxx = {stress['sigma_xx'].mean():.3f}, σyy = {stress['sigma_yy'].mean():.3f}, "
+            f"−σxy = {-stress['sigma_xy'].mean():.3f} (P = 1); F_xy/γ̇ = {kinematics['shear_rate'].mean() / rate:.3f}, "
             f"F_yx/γ̇ = {kinematics['F_yx'].mean() / rate:.3f}. The normal stresses are equal and the shear "
             "is homogeneous, as in the paper.", "", "![Fig. 1cd](figures/fig1cd_profiles.png)"]
 

@@ -628,8 +628,6 @@ def model_errors(job: Job) -> dict:
     profile = read_profiles(job.directory)
     if profile is None:
         raise InputError(f"job {job.label!r}: the models step needs strip profiles; set profile_time")
-    if "P" not in profile:
-        profile = profile.assign(P=profile["syy"])  # the wall profiles call the pressure syy
     result = compare(profile)
     out = {f"{model}_rel_l2": float(row.rel_l2) for model, row in result.errors.iterrows()}
     out.update(xi_mean=float(result.mean_xi), ell_mean=float(result.mean_ell))

@@ -63,12 +63,11 @@ def test_compare_drops_empty_strips_and_sorts(psg_profile):
 
 
 def test_compare_takes_an_in_situ_profile_of_abs_mu():
-    """Columns sxx, syy, sxy and mu = |sxy|/syy (the wall runs' in-situ profiles): P comes
-    from syy and the sign of sxy restores the sign change of mu at the centre of a PF."""
+    """mu = |sigma_xy|/sigma_yy (as the wall runs' in-situ profiles give it), no P column: P
+    comes from sigma_yy and the sign of sigma_xy restores the sign change of mu at the centre."""
     y, mu, P = cases.poiseuille()
     signed = cases.synthetic_profile(y, mu, P)
-    in_situ = signed.rename(columns={"sigma_xx": "sxx", "sigma_yy": "syy", "sigma_xy": "sxy"})
-    in_situ = in_situ.drop(columns="P").assign(mu=np.abs(mu))
+    in_situ = signed.drop(columns="P").assign(mu=np.abs(mu))
     a, b = compare(signed, walls=(0, 80)), compare(in_situ, walls=(0, 80))
     pd.testing.assert_frame_equal(a.errors, b.errors)
     assert b.results["cluster"].length[np.argmin(np.abs(y - 40))] <= 0.25

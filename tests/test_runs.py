@@ -145,14 +145,14 @@ def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
                        profile_strain=0.2, seed=5)
     result = run(scene, tmp_path / "profiles", progress=False)
     profiles = result.profiles
-    assert list(profiles.columns) == ["y", "sxx", "syy", "sxy", "mu"]
+    assert list(profiles.columns) == ["y", "sigma_xx", "sigma_yy", "sigma_xy", "P", "mu"]
     assert len(profiles) == scene.strips and profiles["y"].is_monotonic_increasing
     # The thermo rows that fall inside the averaged profile blocks.
     blocks = read_strips(result.workdir / "profiles.dat", SHEAR_STRIP_COLUMNS)["step"].unique()
     used = blocks[blocks >= scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6]
     steps = result.thermo["step"]
     rows = result.thermo[(steps > used.min() - scene.profile_every) & (steps <= used.max())]
-    for column, thermo_column in (("syy", "Pyy"), ("sxx", "Pxx"), ("sxy", "Pxy")):
+    for column, thermo_column in (("sigma_yy", "Pyy"), ("sigma_xx", "Pxx"), ("sigma_xy", "Pxy")):
         assert profiles[column].mean() == pytest.approx(rows[thermo_column].mean(), rel=0.01, abs=2e-3)
     assert "strip_out" in (result.workdir / "deck.lmp").read_text()
     assert "chunk/atom" not in render_deck(TINY).text  # only when profiles are asked for

@@ -297,11 +297,11 @@ def test_pf_wall_shear_stress_balances_gravity(pf):
 def test_psg_profiles_balance_momentum(psg):
     w = windows(psg.profiles)
     rho_g_phi = PSG.gravity * w["phi"].mean()
-    assert slope(w, "syy") == pytest.approx(-rho_g_phi, rel=0.05)
-    assert (w["sxy"] - w["sxy"].mean()).abs().max() < 0.05 * abs(w["sxy"].mean())
-    assert abs(w["sxy"].mean()) == pytest.approx(-psg.steady["top_wall_shear"].mean, rel=0.05)
+    assert slope(w, "sigma_yy") == pytest.approx(-rho_g_phi, rel=0.05)
+    assert (w["sigma_xy"] - w["sigma_xy"].mean()).abs().max() < 0.05 * abs(w["sigma_xy"].mean())
+    assert abs(w["sigma_xy"].mean()) == pytest.approx(-psg.steady["top_wall_shear"].mean, rel=0.05)
     # The top of the layer carries P_w, sigma_yy grows with the weight above.
-    assert np.all(np.diff(w["syy"]) < 0)
+    assert np.all(np.diff(w["sigma_yy"]) < 0)
     assert np.all(np.diff(w["vx"]) > 0)  # velocity profile monotonic
     assert w["phi"].between(0.7, 0.9).all() and (w["mu"] > 0).all()
 
@@ -310,8 +310,8 @@ def test_psg_profiles_balance_momentum(psg):
 def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
     w = windows(pf.profiles)
     rho_g_phi = PF.gravity * w["phi"].mean()
-    assert slope(w, "sxy") == pytest.approx(rho_g_phi, rel=0.05)
-    assert (w["syy"] - w["syy"].mean()).abs().max() < 0.05 * w["syy"].mean()
+    assert slope(w, "sigma_xy") == pytest.approx(rho_g_phi, rel=0.05)
+    assert (w["sigma_yy"] - w["sigma_yy"].mean()).abs().max() < 0.05 * w["sigma_yy"].mean()
     # Velocity symmetric about the mid-plane: compare v_x(y) with v_x(gap - y).
     flow = pf.profiles[pf.profiles["flow"]]
     gap = pf.steady["gap"].mean
@@ -326,11 +326,11 @@ def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
 def test_profiles_frame_and_recording_target(request, name):
     result = request.getfixturevalue(name)
     p = result.profiles
-    for column in ("y", "phi", "vx", "sxx", "syy", "sxy", "mu", "shear_rate", "I", "strain", "reported"):
+    for column in ("y", "phi", "vx", "sigma_xx", "sigma_yy", "sigma_xy", "mu", "shear_rate", "I", "strain", "reported"):
         assert column in p
     flow = p[p["flow"]]
-    assert np.allclose(flow["mu"], np.abs(flow["sxy"]) / flow["syy"])
-    assert np.allclose(flow["I"], np.abs(flow["shear_rate"]) / np.sqrt(flow["syy"]), equal_nan=True)
+    assert np.allclose(flow["mu"], np.abs(flow["sigma_xy"]) / flow["sigma_yy"])
+    assert np.allclose(flow["I"], np.abs(flow["shear_rate"]) / np.sqrt(flow["sigma_yy"]), equal_nan=True)
     recording = result.record["recording"]
     assert recording["checked"] and recording["target_strain"] == 5.0
     assert recording["slowest_layer_strain"] == pytest.approx(flow["strain"].min())

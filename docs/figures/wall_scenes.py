@@ -50,7 +50,7 @@ def profiles(axes, table) -> None:
     flow = table[table["flow"]]
     axes[0].plot(flow["vx"], flow["y"], ".-")
     axes[0].set_xlabel(r"$v_x\sqrt{\rho/P_w}$")
-    for column, label in (("syy", r"$\sigma_{yy}$"), ("sxy", r"$\sigma_{xy}$"), ("sxx", r"$\sigma_{xx}$")):
+    for column, label in (("sigma_yy", r"$\sigma_{yy}$"), ("sigma_xy", r"$\sigma_{xy}$"), ("sigma_xx", r"$\sigma_{xx}$")):
         axes[1].plot(flow[column], flow["y"], ".-", label=label)
     axes[1].legend(fontsize=8)
     axes[1].set_xlabel(r"stress$/P_w$")

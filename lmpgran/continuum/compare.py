@@ -35,14 +35,14 @@ def compare(profile: pd.DataFrame, models=("local", "cooperative", "cluster"),
     """Run each model on the measured mu(y), P(y) of ``profile`` and score it on I(y).
 
     ``profile`` has the columns of a strip profile; y, mu, P and I are used, with P taken from
-    ``sigma_yy`` (or ``syy``) when there is no P column. mu gets the sign of ``sigma_xy`` (or
-    ``sxy``) when that column exists, so that a profile of |mu| still shows where the shear
+    ``sigma_yy`` when there is no P column. mu gets the sign of ``sigma_xy`` when that column
+    exists, so that a profile of |mu| still shows where the shear
     stress changes sign. Layers with NaN in y, mu or P (empty strips) are dropped and rows are
     sorted by y. ``walls`` is passed to the cluster model (default: the first and last layer).
     """
     if not isinstance(profile, pd.DataFrame):
         raise InputError("profile must be a pandas DataFrame with columns y, mu, P, I")
-    P_column = next((c for c in ("P", "sigma_yy", "syy") if c in profile.columns), "P")
+    P_column = next((c for c in ("P", "sigma_yy") if c in profile.columns), "P")
     missing = [c for c in ("y", "mu", P_column, "I") if c not in profile.columns]
     if missing:
         raise InputError(f"profile is missing column(s) {', '.join(missing)}")
@@ -54,7 +54,7 @@ def compare(profile: pd.DataFrame, models=("local", "cooperative", "cluster"),
     data = profile.dropna(subset=["y", "mu", P_column]).sort_values("y", kind="stable")
     data = data.reset_index(drop=True)
     y, mu, P = (data[c].to_numpy(dtype=float) for c in ("y", "mu", P_column))
-    shear = next((c for c in ("sigma_xy", "sxy") if c in data.columns), None)
+    shear = "sigma_xy" if "sigma_xy" in data.columns else None
     if shear is not None:
         sign = np.sign(data[shear].to_numpy(dtype=float))
         mu = np.where(sign != 0, np.abs(mu) * sign, mu)
