@@ -67,6 +67,30 @@ def _check_dt_fraction(value: Any, allow_unstable: bool) -> None:
              f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
 
 
+def _check_run_settings(scene) -> None:
+    """What every scene checks the same way: its seed, timestep and material."""
+    _integer("seed", scene.seed, 1)
+    _check_dt_fraction(scene.dt_fraction, scene.allow_unstable)
+    if not isinstance(scene.material, Material):
+        raise InputError(f"material: expected a Material, got {type(scene.material).__name__}")
+
+
+def _check_step_limit(scene, length_name: str, length: float) -> None:
+    if scene.steps > 2**31 - 1:
+        raise InputError(f"{length_name}: {length:g} needs {scene.steps} steps, above LAMMPS's 2^31")
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """A TOML file's table; a missing or malformed file is an InputError naming ``what``."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{what}: {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{what}: {path} is not valid TOML ({exc})") from None
+
+
 def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
@@ -207,17 +231,13 @@ class PlaneShear:
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
-        _integer("seed", self.seed, 1)
-        _check_dt_fraction(self.dt_fraction, self.allow_unstable)
-        if not isinstance(self.material, Material):
-            raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
+        _check_run_settings(self)
         if self.timestep * self.rate > 1e-3:
             raise InputError(
                 f"inertial_number: {self.inertial_number_value:g} shears the box by more than "
                 f"1e-3 per step at E={self.material.youngs_modulus:g}; lower I or E"
             )
-        if self.steps > 2**31 - 1:
-            raise InputError(f"strain: {self.strain:g} needs {self.steps} steps, above LAMMPS's 2^31")
+        _check_step_limit(self, "strain", self.strain)
 
     # Derived quantities, in dimensionless units.
     @property
@@ -438,15 +458,11 @@ class _WallFlow:
                 _require(name, value, value <= self.time, f"<= time={self.time:g}")
         _positive("checkpoint_time", self.checkpoint_time)
         _positive("record_strain", self.record_strain)
-        _integer("seed", self.seed, 1)
-        _check_dt_fraction(self.dt_fraction, self.allow_unstable)
-        if not isinstance(self.material, Material):
-            raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
+        _check_run_settings(self)
         if self.wall_speed * self.timestep > MAX_WALL_STEP:
             raise InputError(f"wall_velocity: {self.wall_velocity:g} moves the wall more than "
                              f"{MAX_WALL_STEP:g}d per step at E={self.material.youngs_modulus:g}; lower it")
-        if self.steps > 2**31 - 1:
-            raise InputError(f"time: {self.time:g} needs {self.steps} steps, above LAMMPS's 2^31")
+        _check_step_limit(self, "time", self.time)
 
     def _check_wall_velocity(self) -> None:
         raise NotImplementedError
@@ -665,11 +681,4 @@ def scene_from_dict(data: dict, where: str = "scene", *, allow_unstable: bool = 
 
 def load_scene(path: str | Path) -> Scene:
     """Read a scene from a TOML file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"scene file: {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"scene file: {path} is not valid TOML ({exc})") from None
-    return scene_from_dict(data, where=str(path))
+    return scene_from_dict(read_toml(path, "scene file"), where=str(path))

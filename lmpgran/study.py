@@ -39,7 +39,6 @@ import socket
 import subprocess
 import sys
 import time
-import tomllib
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,7 +46,7 @@ from typing import Any, Callable
 
 from . import __version__
 from .errors import InputError, RunStopped, SimulationError
-from .scenes import scene_from_dict
+from .scenes import read_toml, scene_from_dict
 
 STUDY_KEYS = {
     "study": {"name", "description"},
@@ -217,12 +216,7 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
     is submitted, with one line per bad job. ``root`` defaults to ``studies/<name>``.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"study file: {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"study file: {path} is not valid TOML ({exc})") from None
+    data = read_toml(path, "study file")
     _check_keys(data, set(STUDY_KEYS), str(path))
     for table, allowed in STUDY_KEYS.items():
         if allowed is not None and table in data:

@@ -10,14 +10,13 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import ResultsGroup
 from scipy import integrate, optimize, sparse, stats
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 from ..io import POSITIONS
-from .neighbours import Triangulation, check_trajectory_shear_rate, resolve_shear_rate, triangulate
+from .neighbours import TriangulatedAnalysis, Triangulation
 
 MIN_CLUSTER_GRAINS = 3  # one triplet
 
@@ -65,7 +64,7 @@ def jammed_clusters(triangulation: Triangulation) -> FrameClusters:
     return FrameClusters(sizes, tri.owner[t].astype(np.int32), dv_max, jammed, labels, mean_speed)
 
 
-class JammedClusters(AnalysisBase):
+class JammedClusters(TriangulatedAnalysis):
     """Jammed triplets and clusters over a trajectory.
 
     Parameters
@@ -92,16 +91,8 @@ class JammedClusters(AnalysisBase):
     Runs with ``backend="multiprocessing"`` (or ``"dask"``) and ``n_workers``.
     """
 
-    _analysis_algorithm_is_parallelizable = True
-
-    @classmethod
-    def get_supported_backends(cls):
-        return ("serial", "multiprocessing", "dask")
-
     def __init__(self, atomgroup, shear_rate=None, **kwargs):
-        super().__init__(atomgroup.universe.trajectory, **kwargs)
-        self._ag = atomgroup
-        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
+        super().__init__(atomgroup, shear_rate, **kwargs)
         self.diameter = mean_diameter(atomgroup)
 
     def _get_aggregator(self):
@@ -110,14 +101,14 @@ class JammedClusters(AnalysisBase):
         return ResultsGroup(lookup=per_frame)
 
     def _prepare(self):
-        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+        super()._prepare()
         for key in ("sizes", "triangles", "dv_max", "jammed", "labels"):
             self.results[key] = []
         self.results.jammed_fraction = np.empty(self.n_frames)
         self.results.mean_relative_speed = np.empty(self.n_frames)
 
     def _single_frame(self):
-        found = jammed_clusters(triangulate(self._ag, self.shear_rate))
+        found = jammed_clusters(self._triangulation())
         self.results.sizes.append(found.sizes)
         self.results.triangles.append(found.triangles)
         self.results.dv_max.append(found.dv_max.astype(np.float32))

@@ -11,10 +11,9 @@ so a simple shear v_x = γ̇·y gives F[x, y] = γ̇. The vorticity is the paper
 from __future__ import annotations
 
 import numpy as np
-from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import ResultsGroup
 
-from .neighbours import Triangulation, check_trajectory_shear_rate, resolve_shear_rate, triangulate
+from .neighbours import TriangulatedAnalysis, Triangulation
 
 
 def velocity_gradient(triangulation: Triangulation) -> np.ndarray:
@@ -56,7 +55,7 @@ def strain_rate(F: np.ndarray) -> np.ndarray:
     return 0.5 * (F + np.swapaxes(F, -1, -2))
 
 
-class VelocityGradient(AnalysisBase):
+class VelocityGradient(TriangulatedAnalysis):
     """Per-grain velocity gradient F over a trajectory.
 
     Parameters
@@ -81,26 +80,15 @@ class VelocityGradient(AnalysisBase):
     Runs with ``backend="multiprocessing"`` (or ``"dask"``) and ``n_workers``.
     """
 
-    _analysis_algorithm_is_parallelizable = True
-
-    @classmethod
-    def get_supported_backends(cls):
-        return ("serial", "multiprocessing", "dask")
-
-    def __init__(self, atomgroup, shear_rate=None, **kwargs):
-        super().__init__(atomgroup.universe.trajectory, **kwargs)
-        self._ag = atomgroup
-        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
-
     def _get_aggregator(self):
         return ResultsGroup(lookup={"F": ResultsGroup.ndarray_vstack})
 
     def _prepare(self):
-        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+        super()._prepare()
         self.results.F = np.empty((self.n_frames, self._ag.n_atoms, 2, 2))
 
     def _single_frame(self):
-        self.results.F[self._frame_index] = velocity_gradient(triangulate(self._ag, self.shear_rate))
+        self.results.F[self._frame_index] = velocity_gradient(self._triangulation())
 
     def _conclude(self):
         self.results.vorticity = vorticity(self.results.F)

@@ -15,6 +15,7 @@ triangle is kept once: in the copy where its vertex of lowest grain index sits i
 from __future__ import annotations
 
 import numpy as np
+from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.mdamath import triclinic_vectors
 from scipy.spatial import Delaunay
 
@@ -290,3 +291,30 @@ def minimum_image(d, box, periodic=(True, True)):
     if periodic[0]:
         d[:, 0] -= np.round(d[:, 0] / lx) * lx
     return d
+
+
+class TriangulatedAnalysis(AnalysisBase):
+    """Base of the analyses that triangulate each frame of a group of grains.
+
+    It holds the grains and the Lees-Edwards shear rate, declares the parallel backends (each
+    frame is independent), and checks the rate before the first frame is read. Subclasses
+    call ``super()._prepare()`` and get the current frame's triangulation from
+    ``self._triangulation()``.
+    """
+
+    _analysis_algorithm_is_parallelizable = True
+
+    @classmethod
+    def get_supported_backends(cls):
+        return ("serial", "multiprocessing", "dask")
+
+    def __init__(self, atomgroup, shear_rate=None, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
+
+    def _prepare(self):
+        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+
+    def _triangulation(self) -> Triangulation:
+        return triangulate(self._ag, self.shear_rate)

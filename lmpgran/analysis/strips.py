@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import ResultsGroup
 
 from ..errors import InputError
 from .kinematics import velocity_gradient
-from .neighbours import check_trajectory_shear_rate, resolve_shear_rate, triangulate
+from .neighbours import TriangulatedAnalysis
 
 def area_below(height, centre, radius):
     """Area of a disc (centre, radius) below the line y = height (vectorised)."""
@@ -48,7 +47,7 @@ def strip_areas(y, radius, height, strips, periodic):
     return areas, np.clip(k, 0, strips - 1), np.zeros_like(k)
 
 
-class StripProfiles(AnalysisBase):
+class StripProfiles(TriangulatedAnalysis):
     """Strip profiles of phi, v_x, the shear rate F_xy, F_yx and the vorticity across y.
 
     Parameters
@@ -67,19 +66,11 @@ class StripProfiles(AnalysisBase):
         frame average (shear_rate is F_xy, as in Fig. 1d of the paper).
     """
 
-    _analysis_algorithm_is_parallelizable = True
-
-    @classmethod
-    def get_supported_backends(cls):
-        return ("serial", "multiprocessing", "dask")
-
     def __init__(self, atomgroup, width=0.5, shear_rate=None, **kwargs):
-        super().__init__(atomgroup.universe.trajectory, **kwargs)
         if not np.isfinite(width) or width < 0.4:
             raise InputError(f"width: strips must be at least 0.4 d wide, got {width!r}")
-        self._ag = atomgroup
+        super().__init__(atomgroup, shear_rate, **kwargs)
         self.width = float(width)
-        self.shear_rate = resolve_shear_rate(atomgroup.universe, shear_rate)
         ts = atomgroup.universe.trajectory.ts
         if "radius" not in ts.data:
             raise InputError("atomgroup: strip profiles need grain radii (dump column radius)")
@@ -93,12 +84,12 @@ class StripProfiles(AnalysisBase):
         return ResultsGroup(lookup={"per_frame": ResultsGroup.flatten_sequence, "heights": ResultsGroup.ndarray_hstack})
 
     def _prepare(self):
-        check_trajectory_shear_rate(self._trajectory, self.shear_rate)
+        super()._prepare()
         self.results.per_frame = []
         self.results.heights = np.empty(self.n_frames)
 
     def _single_frame(self):
-        tri = triangulate(self._ag, self.shear_rate)
+        tri = self._triangulation()
         F = velocity_gradient(tri)
         n = tri.n
         y, vx = tri.points[:n, 1], tri.velocities[:n, 0]
