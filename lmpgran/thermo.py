@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from .stats import Estimate
 
 THERMO_FILE = "thermo.dat"
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
@@ -46,18 +47,6 @@ def replace_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A steady-state mean and its standard error from block averages."""
-
-    mean: float
-    error: float
-
-    def __format__(self, spec: str) -> str:
-        spec = spec or ".4g"
-        return f"{self.mean:{spec}} ± {self.error:{spec}}"
 
 
 def block_average(values: np.ndarray, blocks: int = 5) -> Estimate:

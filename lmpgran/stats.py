@@ -1,0 +1,172 @@
+"""Estimates with honest error bars: a mean, its standard error under time correlation, and
+the number of independent samples it rests on.
+
+Every ± that lmpgran reports comes from here. A series of equally spaced samples (thermo rows,
+snapshots) is correlated in time; its standard error is ``sqrt(g · var / N)``, where ``g`` is the
+statistical inefficiency (``1 + 2 Σ_t C(t)``, in samples) from ``pymbar.timeseries``. The number
+of independent samples is ``n_eff = N / g``. With ``n_eff < 20`` the error bar itself is uncertain
+by more than about 15 %; :func:`estimate` then warns.
+
+The end of a transient is found by ``pymbar.timeseries.detect_equilibration``: the start that
+maximises the number of independent samples of the rest.
+
+JSON shape (run.json, study tables): ``{"mean": m, "error": e, "inefficiency": g, "n_eff": n}``.
+Table shape: columns ``x`` and ``x_err`` (and optionally ``x_n_eff``).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+# pymbar logs a banner about JAX on import; it is not an error here.
+logging.getLogger("pymbar").setLevel(logging.ERROR)
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    from pymbar import timeseries as _timeseries  # noqa: E402
+
+#: Below this many independent samples an error bar is flagged as unreliable.
+MIN_INDEPENDENT = 20
+
+
+class FewSamplesWarning(UserWarning):
+    """An error bar rests on fewer than :data:`MIN_INDEPENDENT` independent samples."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean with its standard error, the statistical inefficiency ``g`` (in samples) and the
+    number of independent samples ``n_eff`` it rests on. ``nan`` where not known."""
+
+    mean: float
+    error: float
+    inefficiency: float = math.nan
+    n_eff: float = math.nan
+
+    @property
+    def relative_error(self) -> float:
+        """``error / |mean|`` (``inf`` for a zero mean)."""
+        return abs(self.error / self.mean) if self.mean else math.inf
+
+    def to_dict(self) -> dict:
+        """The one JSON shape of an estimate."""
+        return {"mean": _plain(self.mean), "error": _plain(self.error),
+                "inefficiency": _plain(self.inefficiency), "n_eff": _plain(self.n_eff)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Estimate":
+        """Read :meth:`to_dict`'s shape back (older records without g and n_eff give nan)."""
+        return cls(*(math.nan if data.get(k) is None else float(data[k])
+                     for k in ("mean", "error", "inefficiency", "n_eff")))
+
+    def __format__(self, spec: str) -> str:
+        spec = spec or ".4g"
+        text = f"{self.mean:{spec}} ± {self.error:{spec}}"
+        if math.isfinite(self.n_eff):
+            text += f" (g={self.inefficiency:.3g}, n_eff={self.n_eff:.0f})"
+        return text
+
+    def __str__(self) -> str:
+        return format(self)
+
+
+def _plain(value: float):
+    """JSON has no nan: None stands for 'not known'."""
+    return float(value) if math.isfinite(value) else None
+
+
+def statistical_inefficiency(series) -> float:
+    """Statistical inefficiency ``g ≥ 1`` of a 1-D series, in samples (pymbar)."""
+    values = np.asarray(series, float)
+    if len(values) < 2 or np.ptp(values) == 0:
+        return 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        g = float(_timeseries.statistical_inefficiency(values))
+    return max(1.0, g)
+
+
+def estimate(series, *, warn: bool = True, name: str = "series") -> Estimate:
+    """Mean of equally spaced, possibly correlated samples, with its standard error.
+
+    The error is ``std · sqrt(g / N)`` with ``g`` from :func:`statistical_inefficiency`; the
+    estimate carries ``g`` and ``n_eff = N / g``. A :class:`FewSamplesWarning` is issued when
+    ``n_eff < 20`` (and ``warn`` is true).
+    """
+    values = np.asarray(series, float).ravel()
+    values = values[np.isfinite(values)]
+    n = len(values)
+    if n == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0.0)
+    if n == 1:
+        return Estimate(float(values[0]), math.nan, math.nan, 1.0)
+    g = statistical_inefficiency(values)
+    n_eff = n / g
+    error = float(values.std(ddof=1) * math.sqrt(g / n))
+    if warn and n_eff < MIN_INDEPENDENT:
+        warnings.warn(f"{name}: the error bar rests on {n_eff:.1f} independent samples "
+                      f"(fewer than {MIN_INDEPENDENT}); run longer for a reliable ±",
+                      FewSamplesWarning, stacklevel=2)
+    return Estimate(float(values.mean()), error, g, n_eff)
+
+
+def estimate_columns(table, columns, *, warn: bool = True) -> dict[str, Estimate]:
+    """One :func:`estimate` per column of a table (rows are samples in time)."""
+    return {c: estimate(np.asarray(table[c]), warn=warn, name=c) for c in columns}
+
+
+def mean_over_time(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-column time means of a (frames, n) array with correlated errors and n_eff.
+
+    Used for profiles: each strip's time series gets its own ``g``.
+    """
+    samples = np.asarray(samples, float)
+    if samples.ndim != 2:
+        raise ValueError("samples must be a (frames, n) array")
+    out = [estimate(samples[:, j], warn=False) for j in range(samples.shape[1])]
+    return (np.array([e.mean for e in out]), np.array([e.error for e in out]),
+            np.array([e.n_eff for e in out]))
+
+
+@dataclass(frozen=True)
+class Transient:
+    """Where the steady state starts: the sample index and the strain (or time) there."""
+
+    start: int
+    at: float
+    inefficiency: float
+    n_eff: float
+
+
+def detect_transient(series, abscissa=None) -> Transient:
+    """The end of the transient of ``series`` (pymbar's equilibration detection).
+
+    ``abscissa`` (strain or time per sample) gives the start's location; without it the
+    index is returned in ``at`` too.
+    """
+    values = np.asarray(series, float)
+    if len(values) < 4 or np.ptp(values) == 0:
+        return Transient(0, float(abscissa[0]) if abscissa is not None and len(values) else 0.0,
+                         1.0, float(len(values)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t0, g, n_eff = _timeseries.detect_equilibration(values, fast=len(values) > 2000)
+    t0 = int(t0)
+    at = float(np.asarray(abscissa, float)[t0]) if abscissa is not None else float(t0)
+    return Transient(t0, at, max(1.0, float(g)), float(n_eff))
+
+
+def weighted_mean(estimates: list[Estimate]) -> Estimate:
+    """Inverse-variance mean of independent estimates; ``n_eff`` adds up."""
+    means = np.array([e.mean for e in estimates], float)
+    errors = np.array([e.error for e in estimates], float)
+    ok = np.isfinite(means) & np.isfinite(errors) & (errors > 0)
+    if not ok.any():
+        return Estimate(math.nan, math.nan)
+    w = 1.0 / errors[ok] ** 2
+    n_eff = float(np.nansum([e.n_eff for e, k in zip(estimates, ok) if k]))
+    return Estimate(float((w * means[ok]).sum() / w.sum()), float(1.0 / math.sqrt(w.sum())),
+                    math.nan, n_eff)
