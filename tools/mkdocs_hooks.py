@@ -1,0 +1,46 @@
+"""MkDocs hooks of the documentation site: pages that are made from the code at build time.
+
+``<!-- lmpgran:deck NAME -->`` becomes the deck that lmpgran renders today for the example
+scene NAME, and ``<!-- lmpgran:exports -->`` the API of every name in ``lmpgran.__all__``, found
+where it is defined now, so neither can drift from the code.
+"""
+from __future__ import annotations
+
+import re
+
+import lmpgran
+from lmpgran.presets import preset
+from lmpgran.scenes import PlaneShear
+
+#: The example scenes whose decks the "Scenes and their decks" page shows.
+EXAMPLES = {
+    "plane-shear": lambda: PlaneShear(grains=2500, inertial_number=0.1, strain=5, dump_strain=0.1),
+    "psg-30-a-quick": lambda: preset("psg-30-a", quick=True),
+    "pf-40-b-quick": lambda: preset("pf-40-b", quick=True),
+}
+
+_DECK = re.compile(r"<!-- lmpgran:deck ([\w-]+) -->")
+_EXPORTS = "<!-- lmpgran:exports -->"
+
+
+def _deck(match: re.Match) -> str:
+    name = match.group(1)
+    if name not in EXAMPLES:
+        raise KeyError(f"docs: no example scene {name!r}; known: {', '.join(EXAMPLES)}")
+    return f"```\n{lmpgran.render_deck(EXAMPLES[name]()).text.rstrip()}\n```"
+
+
+def _exports() -> str:
+    blocks = []
+    for name in lmpgran.__all__:
+        obj = getattr(lmpgran, name)
+        if isinstance(obj, str):  # __version__
+            continue
+        blocks.append(f"::: {obj.__module__}.{obj.__qualname__}\n    options:\n"
+                      f"      heading_level: 3\n")
+    return "\n".join(blocks)
+
+
+def on_page_markdown(markdown: str, **_) -> str:
+    markdown = _DECK.sub(_deck, markdown)
+    return markdown.replace(_EXPORTS, _exports()) if _EXPORTS in markdown else markdown
