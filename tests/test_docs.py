@@ -52,6 +52,8 @@ def test_api_reference_comes_from_the_docstrings(site):
         if name != "__version__":
             obj = getattr(lmpgran, name)
             assert f'id="{obj.__module__}.{obj.__qualname__}"' in top, name
+    for page in site.glob("api/*/index.html"):  # Sphinx roles shown as plain code, not as text
+        assert not re.search(r":(func|class|meth|data|attr|mod|exc):", text(page)), page
     continuum = (site / "api/continuum/index.html").read_text()
     for name in ("fit_local", "cooperative", "cluster", "compare"):
         assert f'id="lmpgran.continuum.{name}"' in continuum or \

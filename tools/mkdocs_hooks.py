@@ -2,7 +2,8 @@
 
 ``<!-- lmpgran:deck NAME -->`` becomes the deck that lmpgran renders today for the example
 scene NAME, and ``<!-- lmpgran:exports -->`` the API of every name in ``lmpgran.__all__``, found
-where it is defined now, so neither can drift from the code.
+where it is defined now, so neither can drift from the code. The docstrings' Sphinx roles
+(``:func:`x` ``) are shown as plain code: Markdown has no roles.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ EXAMPLES = {
 
 _DECK = re.compile(r"<!-- lmpgran:deck ([\w-]+) -->")
 _EXPORTS = "<!-- lmpgran:exports -->"
+_ROLE = re.compile(r":(?:func|class|meth|data|attr|mod|exc|obj):(?=<code>)")
 
 
 def _deck(match: re.Match) -> str:
@@ -44,3 +46,7 @@ def _exports() -> str:
 def on_page_markdown(markdown: str, **_) -> str:
     markdown = _DECK.sub(_deck, markdown)
     return markdown.replace(_EXPORTS, _exports()) if _EXPORTS in markdown else markdown
+
+
+def on_page_content(html: str, **_) -> str:
+    return _ROLE.sub("", html)
