@@ -47,7 +47,7 @@ plugins:
       handlers:
         python:
           options:
-            docstring_style: sphinx
+            docstring_style: numpy
             show_source: false
             show_root_heading: true
             show_root_full_path: false
