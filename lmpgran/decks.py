@@ -29,6 +29,11 @@ from .walls import wall_layout
 
 DECK_NAME = "deck.lmp"
 PACKING_DATA = "packing.data"
+#: The contact network dump (``dump local``) and its columns, in the deck's order: grain ids
+#: (named as OVITO's bond property), |x_i - x_j|, x_i - x_j, the normal force and the
+#: tangential force on i.
+CONTACT_DUMP = "contacts.lammpstrj"
+CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
 #: The two checkpoint files a run alternates between.
 CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 
@@ -100,6 +105,15 @@ def contact_commands(material: Material, timestep: float) -> str:
     return _render("_contacts.j2", **context) + "\n" + _render("_discs.j2", **context)
 
 
+def contact_dump_commands(every: int, *, fresh: bool = True) -> str:
+    """The contact network dump of the plane-shear deck, for small hand-built test decks."""
+    return _render("_contact_output.j2", fresh=fresh, **_contact_context(every))
+
+
+def _contact_context(every: int | None) -> dict:
+    return dict(contact_every=every, contact_dump=CONTACT_DUMP, contact_columns=CONTACT_COLUMNS)
+
+
 def _plane_shear_context(scene: PlaneShear) -> dict:
     return dict(
         rate=scene.rate,
@@ -108,6 +122,7 @@ def _plane_shear_context(scene: PlaneShear) -> dict:
         strips=scene.strips,
         gain=SHEAR_GAIN,
         max_rate=SHEAR_MAX_RATE,
+        **_contact_context(scene.contact_every),
     )
 
 

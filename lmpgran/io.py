@@ -15,6 +15,10 @@ MDAnalysis stores positions and velocities in float32. Analyses here need float6
 differences between neighbours are small), so the reader also keeps float64 copies in
 ``ts.data[POSITIONS]`` and ``ts.data[VELOCITIES]``.
 
+:func:`read_local_dump` reads ``dump local`` files (the contact network of
+:mod:`lmpgran.analysis.contacts`): indexed once in the same way, each frame parsed on demand
+into float64 columns named by the file's own header.
+
 Per-frame ``ts.data`` keys: ``step``, ``time``, ``radius``, ``omegaz`` (if dumped), ``image``
 (if dumped), ``box`` (rows a, b, c), ``origin``, ``boundary`` and the two float64 arrays.
 """
@@ -205,18 +209,23 @@ def _box_from_bounds(bounds: np.ndarray) -> np.ndarray:
 
 def _parse_block(block: bytes, layout: _Layout, n_atoms: int) -> np.ndarray:
     """The used columns of one frame as float64, rows in file order."""
+    return _parse_rows(block, layout.usecols, n_atoms, layout.columns)
+
+
+def _parse_rows(block: bytes, usecols, n_rows: int, names) -> np.ndarray:
+    """Columns ``usecols`` of ``n_rows`` whitespace-separated lines as float64."""
     first = block[: block.find(b"\n")]
     # LAMMPS writes single spaces; user formats may pad, which needs the slower \s+ split.
     separator = " " if (b"  " not in first and not first.startswith(b" ") and b"\t" not in first) else r"\s+"
     try:
         table = pd.read_csv(
-            io.BytesIO(block), sep=separator, header=None, usecols=layout.usecols,
+            io.BytesIO(block), sep=separator, header=None, usecols=usecols,
             dtype=np.float64, engine="c",
         ).to_numpy()
     except ValueError as exc:
-        raise InputError(f"dump: a column lmpgran reads ({', '.join(layout.columns)}) is not numeric: {exc}") from None
-    if table.shape != (n_atoms, len(layout.usecols)):
-        raise InputError(f"dump: a frame parsed as {table.shape}, expected {(n_atoms, len(layout.usecols))}")
+        raise InputError(f"dump: a column lmpgran reads ({', '.join(names)}) is not numeric: {exc}") from None
+    if table.shape != (n_rows, len(usecols)):
+        raise InputError(f"dump: a frame parsed as {table.shape}, expected {(n_rows, len(usecols))}")
     return table
 
 
@@ -432,6 +441,106 @@ def _resolve_meta(run_info: dict, shear_rate, timestep):
     if timestep is not None and timestep <= 0:
         raise InputError(f"timestep: must be > 0, got {timestep!r}")
     return (None if shear_rate is None else float(shear_rate)), (None if timestep is None else float(timestep))
+
+
+# --------------------------------------------------------------------------------------------
+# dump local: one row per interaction (contacts), a varying number of rows per frame
+
+
+class LocalDump:
+    """A LAMMPS ``dump local`` file: frames indexed once, parsed on demand.
+
+    Attributes
+    ----------
+    columns : tuple of str
+        Column names from the ``ITEM: ENTRIES`` (or ``ITEM: BONDS`` ...) line.
+    steps : (n_frames,) int array
+    boxes : (n_frames, 3, 3) array
+        Rows a, b, c of every frame's cell.
+    skipped : list of dict
+        Frames left out (truncated, or with other columns than the first), with their step.
+    """
+
+    def __init__(self, path):
+        self.path = str(path)
+        with open(self.path, "rb") as fh:
+            mm = _map(fh, self.path)
+            try:
+                self._index(mm)
+            finally:
+                mm.close()
+
+    def _index(self, mm):
+        if mm[: len(_TIMESTEP_ITEM)] != _TIMESTEP_ITEM:
+            first = mm[:80].split(b"\n")[0].decode("ascii", "replace")
+            raise InputError(f"{self.path}: not a LAMMPS dump (first line {first.strip()!r})")
+        self.columns, self.skipped = None, []
+        steps, boxes, self._blocks = [], [], []
+        start = 0
+        while start < len(mm):
+            found = mm.find(_TIMESTEP_ITEM, start + 1)
+            end = len(mm) if found < 0 else found
+            lines = mm[start:end].split(b"\n", 9)
+            step = None
+            try:
+                step, rows = int(lines[1]), int(lines[3])
+                assert lines[2].startswith(b"ITEM: NUMBER OF ") and lines[4].startswith(b"ITEM: BOX BOUNDS")
+                assert lines[8].startswith(b"ITEM: ")
+                bounds = np.array([[float(x) for x in lines[i].split()] for i in (5, 6, 7)])
+                body = lines[9] if len(lines) == 10 else b""
+                assert body.count(b"\n") == rows
+                names = tuple(c.decode() for c in lines[8].split()[2:])
+            except (IndexError, ValueError, AssertionError):
+                self._skip(step, "the frame is truncated or its header is malformed")
+                start = end
+                continue
+            if self.columns is None:
+                self.columns = names
+            if names != self.columns:
+                self._skip(step, "its columns differ from the first frame's")
+            else:
+                steps.append(step)
+                boxes.append(_box_from_bounds(bounds)[:3])
+                self._blocks.append((end - len(body), end, rows))
+            start = end
+        if not steps:
+            raise InputError(f"{self.path}: no whole frame in this dump local file")
+        self.steps = np.array(steps, dtype=np.int64)
+        self.boxes = np.array(boxes)
+        self._frame_of = {s: k for k, s in enumerate(steps)}
+
+    def _skip(self, step, reason):
+        self.skipped.append({"step": step, "reason": reason})
+        warnings.warn(f"{self.path}: skipped frame at step {step}: {reason}", DumpWarning, stacklevel=4)
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+    def frame(self, k: int) -> dict[str, np.ndarray]:
+        """Frame ``k`` as float64 columns by name (empty arrays when it has no rows)."""
+        begin, end, rows = self._blocks[k]
+        if rows == 0:
+            return {c: np.zeros(0) for c in self.columns}
+        with open(self.path, "rb") as fh:
+            fh.seek(begin)
+            block = fh.read(end - begin)
+        table = _parse_rows(block, list(range(len(self.columns))), rows, self.columns)
+        if not np.isfinite(table).all():
+            raise InputError(f"{self.path}: frame at step {self.steps[k]} has missing or non-finite values")
+        return dict(zip(self.columns, table.T))
+
+    def at_step(self, step: int) -> dict[str, np.ndarray] | None:
+        """The frame written at ``step``, or None if there is none."""
+        k = self._frame_of.get(int(step))
+        return None if k is None else self.frame(k)
+
+
+def read_local_dump(path) -> LocalDump:
+    """Index a LAMMPS ``dump local`` file (see :class:`LocalDump`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such dump local file")
+    return LocalDump(path)
 
 
 # --------------------------------------------------------------------------------------------

@@ -95,6 +95,8 @@ def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
         del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
+    if out.get("contact_strain", 0) is None:
+        del out["contact_strain"]  # likewise: scenes without a contact dump keep their hashes
     out["kind"] = scene.kind
     return out
 
@@ -190,6 +192,8 @@ class PlaneShear:
     ``dump_strain`` the interval between dumped snapshots (None: no dump), ``transient_strain``
     the start-up strain excluded from the steady averages, ``profile_strain`` the block length
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
+    ``contact_strain`` is the interval between dumps of the contact network (every contact's
+    grain ids, branch vector and forces, ``dump local``; None: no contact dump).
     """
 
     grains: int = 10_000
@@ -205,6 +209,7 @@ class PlaneShear:
     seed: int = 1
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
+    contact_strain: float | None = field(default=None, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
@@ -227,7 +232,7 @@ class PlaneShear:
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")
-        for name in ("dump_strain", "profile_strain"):
+        for name in ("dump_strain", "profile_strain", "contact_strain"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
@@ -275,6 +280,10 @@ class PlaneShear:
     @property
     def dump_every(self) -> int | None:
         return None if self.dump_strain is None else self.steps_for(self.dump_strain)
+
+    @property
+    def contact_every(self) -> int | None:
+        return None if self.contact_strain is None else self.steps_for(self.contact_strain)
 
     @property
     def profile_every(self) -> int | None:
@@ -347,6 +356,7 @@ class PlaneShear:
             "dump_every": self.dump_every,
             "profile_every": self.profile_every,
             "checkpoint_every": self.checkpoint_every,
+            "contact_every": self.contact_every,
         }
 
     def write_start(self, path: Path, *, cache: Path | None = None) -> str:

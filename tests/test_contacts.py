@@ -8,6 +8,8 @@ from lmpgran.decks import contact_commands
 from lmpgran.lammps_env import lammps_module
 from lmpgran.scenes import Material
 
+from _lammps import disc_box
+
 pytestmark = pytest.mark.lammps
 
 
@@ -19,14 +21,7 @@ def _two_discs(d1, d2, *, offset=0.0, speed=0.2, material=Material(), steps=4000
     dt = 0.02 * material.collision_time(min(d1, d2), min(d1, d2))
     gap = 0.5 * (d1 + d2) + 0.01
     try:
-        lmp.commands_string(f"""
-units lj
-dimension 2
-atom_style sphere
-boundary p p p
-newton off
-region box block -20 20 -20 20 -0.5 0.5
-create_box 1 box
+        lmp.commands_string(disc_box(-20, 20, -20, 20) + f"""
 create_atoms 1 single {-gap / 2} 0 0
 create_atoms 1 single {gap / 2} {offset} 0
 set atom 1 diameter {d1}

@@ -1,0 +1,14 @@
+"""Small hand-built LAMMPS decks for the tests: a periodic 2D box for discs."""
+
+
+def disc_box(xlo: float, xhi: float, ylo: float, yhi: float) -> str:
+    """A bi-periodic 2D box for discs (atom_style sphere, one atom type), as the decks use."""
+    return f"""
+units lj
+dimension 2
+atom_style sphere
+boundary p p p
+newton off
+region box block {float(xlo)!r} {float(xhi)!r} {float(ylo)!r} {float(yhi)!r} -0.5 0.5
+create_box 1 box
+"""
