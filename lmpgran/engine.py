@@ -11,6 +11,7 @@ A run directory holds everything about one run::
     profiles.dat      in-situ strip profile blocks, when a wall scene asks for them, and
     profiles.parquet  their average over the detected steady window
     dump.lammpstrj    snapshots, when the scene asks for them
+    contacts.lammpstrj   the contact network (dump local), when a plane shear asks for it
     checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
                       temporary name, checked healthy, then renamed over the older one)
     log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
@@ -52,7 +53,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import __version__, health
-from .decks import CHECKPOINTS, DECK_NAME, PACKING_DATA, render_deck
+from .decks import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA, render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
 from .lammps_env import find_mpi_library, lammps_module, mpirun_executable
 from .profiles import STRIPS_FILE, read_profiles, truncate_strips
@@ -206,6 +207,7 @@ def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
         truncate_thermo(workdir / THERMO_FILE, step)
         truncate_strips(workdir / STRIPS_FILE, step)
         truncate_dump(workdir / DUMP_FILE, step)
+        truncate_dump(workdir / CONTACT_DUMP, step)  # dump local frames start the same way
     return found
 
 

@@ -1,6 +1,7 @@
 """The contact network (Z, rattlers, fabric, P(f/<f>), contact stress) on packings with exact
 answers, through the whole path: deck partial -> LAMMPS -> dump local -> reader -> analysis."""
 import math
+import shutil
 from contextlib import chdir
 
 import numpy as np
@@ -16,7 +17,7 @@ from lmpgran.analysis.contacts import (
     non_rattlers,
 )
 from lmpgran.decks import CONTACT_COLUMNS, CONTACT_DUMP, contact_commands, contact_dump_commands, render_deck
-from lmpgran.engine import run
+from lmpgran.engine import resume, run
 from lmpgran.errors import InputError
 from lmpgran.io import DumpWarning, read_local_dump
 from lmpgran.lammps_env import lammps_module
@@ -225,6 +226,23 @@ def test_local_dump_reader_skips_a_truncated_frame_and_checks_columns(tmp_path):
     with pytest.raises(InputError, match="min_contacts"):
         ContactNetwork(u.atoms, dump, columns={"id1": "a", "id2": "b", "dist": "a", "dx": "a", "dy": "b",
                                                "fn": "a", "ftx": "a", "fty": "a"}, min_contacts=0)
+
+
+@pytest.mark.lammps
+def test_resumed_run_writes_each_contact_frame_once(tmp_path):
+    scene = PlaneShear(grains=200, inertial_number=0.1, strain=1.0, transient_strain=0.2,
+                       checkpoint_strain=0.3, contact_strain=0.1, seed=3)
+    full = run(scene, tmp_path / "full", progress=False)
+    cut = tmp_path / "cut"
+    shutil.copytree(full.workdir, cut)
+    for name in ("run.json", ".execute.json"):  # as if it died after its last checkpoint
+        (cut / name).unlink()
+    resumed = resume(cut, progress=False)
+    a, b = read_local_dump(full.workdir / CONTACT_DUMP), read_local_dump(cut / CONTACT_DUMP)
+    assert b.steps.tolist() == a.steps.tolist() == [k * scene.contact_every for k in range(len(a))]
+    restart = scene.steps - resumed.record["steps_run"]
+    for k in np.flatnonzero(a.steps <= restart):  # before the restart, the very same contacts
+        assert all(np.array_equal(a.frame(k)[c], b.frame(k)[c]) for c in CONTACT_COLUMNS)
 
 
 def test_scene_contact_strain_is_checked_and_keeps_old_hashes():

@@ -3,8 +3,10 @@
 - :class:`VelocityGradient`: per-grain velocity gradient F from Voronoi neighbours.
 - :class:`JammedClusters`: jammed Delaunay triplets and their clusters.
 - :class:`StripProfiles`: strip profiles of phi, v_x, F_xy, F_yx across y.
+- :class:`ContactNetwork`: Z (with and without rattlers), fabric anisotropy, P(f/<f>) and
+  the contact stress, from LAMMPS's contact dump (per run and per strip).
 
-Both use the periodic, Lees-Edwards aware triangulation of :mod:`.neighbours`;
+The first three use the periodic, Lees-Edwards aware triangulation of :mod:`.neighbours`;
 :func:`run_together` runs them in one pass that triangulates each frame once.
 """
 from .clusters import (
@@ -16,12 +18,14 @@ from .clusters import (
     mean_length,
     size_pdf,
 )
+from .contacts import ContactNetwork
 from .kinematics import VelocityGradient, strain_rate, velocity_gradient, vorticity
 from .neighbours import Triangulation, minimum_image, triangulate
 from .strips import StripProfiles
 from .together import run_together
 
 __all__ = [
+    "ContactNetwork",
     "JammedClusters",
     "StripProfiles",
     "Triangulation",
