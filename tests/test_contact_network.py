@@ -31,7 +31,7 @@ from _lammps import disc_box
 SPACING = 0.99
 
 
-def _lattice_run(workdir, positions, diameters, box, *, steps=2, spin=0.0, seed=0):
+def _lattice_run(workdir, positions, diameters, box, *, steps=2, spin=0.0, seed=0, material=Material()):
     """Discs at ``positions`` in a periodic ``box``, ``steps`` steps of the deck's own contact
     law, with the contact dump every step and a grain dump beside it. Returns the Universe,
     the contact dump and LAMMPS's virial pressure (xx, yy, xy) at the last step.
@@ -40,7 +40,6 @@ def _lattice_run(workdir, positions, diameters, box, *, steps=2, spin=0.0, seed=
     history springs load while every velocity stays what the force computation saw (LAMMPS
     evaluates the dumped forces with the velocities at output time)."""
     lammps = lammps_module()
-    material = Material()
     with chdir(workdir):
         lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         try:
@@ -127,12 +126,14 @@ def test_shrunk_grains_are_the_only_rattlers(tmp_path):
 
 
 @pytest.mark.lammps
-def test_contact_stress_is_lammps_virial_pressure(tmp_path):
+@pytest.mark.parametrize("law", ["granular", "hooke/history"])
+def test_contact_stress_is_lammps_virial_pressure(tmp_path, law):
     # Spinning grains build tangential forces: the dumped normal and tangential forces and
     # branch vectors must add up to LAMMPS's own virial (which checks their signs).
     r, box = _hexagonal()
     r = r + np.random.default_rng(1).uniform(-0.02, 0.02, r.shape)
-    u, contacts, virial = _lattice_run(tmp_path, r, np.ones(len(r)), box, steps=20, spin=2.0)
+    u, contacts, virial = _lattice_run(tmp_path, r, np.ones(len(r)), box, steps=20, spin=2.0,
+                                       material=Material(contact_law=law))
     res = ContactNetwork(u.atoms, contacts).run(start=20).results
     sigma = res.stress[-1]
     tangential = read_local_dump(contacts).frame(-1)

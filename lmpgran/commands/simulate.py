@@ -27,6 +27,7 @@ SCENE_FLAGS = {
     "transient": ("transient_strain", float),
     "thermo_strain": ("thermo_strain", float),
     "dump_strain": ("dump_strain", float),
+    "contact_strain": ("contact_strain", float),
     "checkpoint_strain": ("checkpoint_strain", float),
     "seed": ("seed", int),
     "dt_fraction": ("dt_fraction", float),
