@@ -118,11 +118,23 @@ def test_shrunk_grains_are_the_only_rattlers(tmp_path):
     diameters = np.ones(len(r))
     diameters[[7, 27]] = 0.6
     u, contacts, _ = _lattice_run(tmp_path, r, diameters, box)
-    res = ContactNetwork(u.atoms, contacts).run().results
+    res = ContactNetwork(u.atoms, contacts, width=SPACING).run().results
     assert (res.per_frame.contacts == 64).all()
     assert res.per_frame.Z.to_numpy() == pytest.approx(np.full(3, 128 / 36), abs=1e-14)
     assert res.per_frame.Z_nr.to_numpy() == pytest.approx(np.full(3, 128 / 34), abs=1e-14)
     assert res.per_frame.rattler_fraction.to_numpy() == pytest.approx(np.full(3, 2 / 36), abs=1e-14)
+    # One strip per row. The rattlers sit in rows 1 and 4: there 5 grains with 18 contacts,
+    # and the rows above and below lose one contact each. Row 1 has 8 horizontal and 10
+    # vertical contact ends (a = 2/9 along y), row 0 has 12 and 11 (a = 2/23 along x).
+    strips = res.per_strip
+    assert strips["Z"] == pytest.approx(np.tile([23 / 6, 3, 23 / 6, 23 / 6, 3, 23 / 6], (3, 1)), abs=1e-14)
+    assert strips["Z_nr"][:, [1, 4]] == pytest.approx(np.full((3, 2), 18 / 5), abs=1e-14)
+    # At step 0 exactly; then the grains beside the holes, unbalanced, have moved by ~1e-9.
+    assert strips["anisotropy"][0, :2] == pytest.approx([2 / 23, 2 / 9], abs=1e-12)
+    assert strips["anisotropy"][:, :2] == pytest.approx(np.tile([2 / 23, 2 / 9], (3, 1)), abs=1e-8)
+    assert strips["direction"][:, :2] == pytest.approx(np.tile([0.0, 90.0], (3, 1)), abs=1e-6)
+    assert res.profile.Z.to_numpy() == pytest.approx(strips["Z"][0], abs=1e-14)
+    assert res.profile.y.to_numpy() == pytest.approx((np.arange(6) + 0.5) * SPACING)
 
 
 @pytest.mark.lammps

@@ -19,7 +19,8 @@ Definitions (2D discs):
   anisotropy a = 2 (λ1 - λ2)/(λ1 + λ2) = 4 sqrt((F_xx - F_yy)²/4 + F_xy²)/(F_xx + F_yy) is the
   amplitude of the contact-normal density E(θ) = [1 + a cos 2(θ - θ_F)]/π on [0, π)
   (Rothenburg & Bathurst 1989), and θ_F = ½ atan2(2 F_xy, F_xx - F_yy), in (-90°, 90°], is
-  the major principal direction. A hexagonal and a square lattice both give a = 0.
+  the major principal direction (meaningless when a is near 0). A hexagonal and a square
+  lattice both give a = 0.
 - P(f/<f>): each frame's normal forces f divided by that frame's mean <f>, pooled over the
   frames into a histogram that integrates to 1.
 - Contact stress σ_ab = (1/A) Σ_c d_a f_b with d = x_i - x_j and f the whole contact force on
@@ -35,15 +36,17 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 from MDAnalysis.analysis.base import AnalysisBase
+from MDAnalysis.lib.mdamath import triclinic_vectors
 
 from ..decks import CONTACT_COLUMNS
 from ..errors import InputError
 from ..io import POSITIONS, LocalDump, read_local_dump
 from ..stats import estimate, mean_over_time
 
-#: What each column of the contact dump holds, in the deck's order (see lmpgran.decks).
+#: What each column of the contact dump holds, in the deck's order (see lmpgran.decks); all
+#: but ``dist`` (there for OVITO and for the overlaps) are read.
 ROLES = ("id1", "id2", "dist", "dx", "dy", "fn", "ftx", "fty")
-DEFAULT_COLUMNS = dict(zip(ROLES, CONTACT_COLUMNS))
+DEFAULT_COLUMNS = {role: name for role, name in zip(ROLES, CONTACT_COLUMNS) if role != "dist"}
 #: Rattlers have fewer contacts than this (2D frictional discs).
 RATTLER_CONTACTS = 2
 #: Histogram of f/<f>: bins of 0.1 up to 6 <f>.
@@ -85,7 +88,8 @@ def fabric_anisotropy(fabric):
     fxx, fyy, fxy = fabric[..., 0, 0], fabric[..., 1, 1], fabric[..., 0, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
         a = 4.0 * np.sqrt(0.25 * (fxx - fyy) ** 2 + fxy**2) / (fxx + fyy)
-    return a, np.degrees(0.5 * np.arctan2(2.0 * fxy, fxx - fyy))
+    direction = np.degrees(0.5 * np.arctan2(2.0 * fxy, fxx - fyy))
+    return a, np.where(direction <= -90.0, direction + 180.0, direction)  # in (-90, 90]
 
 
 def network(first, second, branch, force, labels, n_labels, min_contacts=RATTLER_CONTACTS) -> Network:
@@ -144,6 +148,11 @@ def force_pdf(ratios, bins=FORCE_BINS) -> pd.DataFrame:
                          "count": count})
 
 
+def _cell(ts):
+    """Rows a, b, c of the frame's cell (lmpgran's reader keeps LAMMPS's exactly)."""
+    return ts.data["box"] if "box" in ts.data else triclinic_vectors(ts.dimensions).astype(np.float64)
+
+
 class ContactNetwork(AnalysisBase):
     """Coordination number, fabric, normal-force distribution and contact stress per frame.
 
@@ -158,7 +167,7 @@ class ContactNetwork(AnalysisBase):
     min_contacts : int
         Rattlers have fewer contacts (2 for frictional discs).
     columns : dict, optional
-        Column names of the dump by role (``id1 id2 dist dx dy fn ftx fty``) when it was not
+        Column names of the dump by role (``id1 id2 dx dy fn ftx fty``) when it was not
         written by an lmpgran deck.
 
     Results
@@ -193,7 +202,7 @@ class ContactNetwork(AnalysisBase):
         if width is not None:
             if not np.isfinite(width) or width <= 0:
                 raise InputError(f"width: strips must be > 0 d wide, got {width!r}")
-            height = float(atomgroup.universe.trajectory.ts.dimensions[1])
+            height = _cell(atomgroup.universe.trajectory.ts)[1][1]
             self.strips = max(1, int(round(height / width)))
         ids = atomgroup.universe.atoms.ids
         self._order = np.argsort(ids, kind="stable")
@@ -229,14 +238,14 @@ class ContactNetwork(AnalysisBase):
         self._rows.append({"step": step, "contacts": len(first), **{k: float(getattr(whole, k)[0])
                            for k in ("Z", "Z_nr", "rattler_fraction", "anisotropy", "direction", "mean_force")}})
         self._fabric.append(whole.fabric[0])
-        box = ts.data["box"] if "box" in ts.data else None
-        area = box[0][0] * box[1][1] if box is not None else ts.dimensions[0] * ts.dimensions[1]
+        box = _cell(ts)
+        area = box[0][0] * box[1][1]
         self._stress.append(contact_stress(branch, c["fn"], np.column_stack([c["ftx"], c["fty"]]), area))
         touches = (labels[first] >= 0) | (labels[second] >= 0)
         self._ratios.append(c["fn"][touches] / whole.mean_force[0])
         if self.strips:
             y = ts.data.get(POSITIONS, ts.positions)[self._ag.ix, 1]
-            height = float(box[1][1]) if box is not None else float(ts.dimensions[1])
+            height = float(box[1][1])
             labels[self._ag.ix] = np.clip(np.floor(np.mod(y, height) / height * self.strips), 0,
                                           self.strips - 1).astype(np.int64)
             self._strip_rows.append(network(first, second, branch, c["fn"], labels, self.strips,
