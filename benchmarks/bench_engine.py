@@ -13,17 +13,24 @@ import os
 import shutil
 import subprocess
 import tempfile
+import sys
 import time
 from pathlib import Path
 
-from lmpgran.engine import execute, prepare_run_directory
-from lmpgran.lammps_env import lmp_executable, mpirun_executable
-from lmpgran.scenes import PlaneShear
+try:
+    import lmpgran  # noqa: F401  (installed, or on PYTHONPATH)
+except ModuleNotFoundError:  # run from a source checkout: python benchmarks/bench_engine.py
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from lmpgran.engine import execute, prepare_run_directory  # noqa: E402
+from lmpgran.lammps_env import child_environment, lmp_executable, mpirun_executable  # noqa: E402
+from lmpgran.rundir import DECK_NAME  # noqa: E402
+from lmpgran.scenes import PlaneShear  # noqa: E402
 
 
 def scene_of(grains: int, steps: int) -> PlaneShear:
     probe = PlaneShear(grains=grains, inertial_number=0.1)
-    strain = steps * probe.rate * probe.timestep
+    strain = steps * probe.shear_rate_value * probe.timestep
     return PlaneShear(grains=grains, inertial_number=0.1, strain=strain, transient_strain=0.0,
                       thermo_strain=strain / 20, checkpoint_strain=10 * strain)
 
@@ -37,9 +44,9 @@ def fresh_copy(template: Path, root: Path, name: str) -> Path:
 
 
 def time_raw(workdir: Path, ranks: int = 1, replicate: int = 1) -> float:
-    deck = "deck.lmp"
+    deck = DECK_NAME
     if replicate > 1:
-        text = workdir.joinpath("deck.lmp").read_text()
+        text = workdir.joinpath(DECK_NAME).read_text()
         text = text.replace("read_data       packing.data",
                             f"read_data       packing.data\nreplicate       {replicate} {replicate} 1")
         workdir.joinpath("big.lmp").write_text(text)
@@ -57,8 +64,9 @@ def time_inprocess(workdir: Path, ranks: int = 1) -> float:
     if ranks == 1:
         execute(workdir, progress=True)
     else:
-        subprocess.run([str(mpirun_executable()), "-np", str(ranks), os.sys.executable, "-m",
-                        "lmpgran.engine", str(workdir)], check=True, stdout=subprocess.DEVNULL)
+        subprocess.run([str(mpirun_executable()), "-np", str(ranks), sys.executable, "-m",
+                        "lmpgran.engine", str(workdir)], check=True, stdout=subprocess.DEVNULL,
+                       env=child_environment())
     return time.perf_counter() - started
 
 

@@ -26,7 +26,7 @@ _EXPORTS = {
     "PlaneShear": "scenes",
     "render_deck": "decks",
     "run": "engine",
-    "RunResult": "engine",
+    "RunResult": "outputs",
     "load": "io",
 }
 

@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .engine import RunResult, run
+from .engine import run
+from .outputs import RunResult
+from .rundir import atomic
 from .scenes import Material, PlaneShear
 from .thermo import block_average
 
@@ -262,9 +264,8 @@ def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progre
     tables["sampling"] = sampling_study(max(sizes, key=lambda r: r.record["scene"]["grains"]))
     tables["continuum_grid"] = continuum_grid_study()
     for name, table in tables.items():
-        tmp = out / f".{name}.csv.tmp"
-        table.to_csv(tmp, index=False)
-        tmp.replace(out / f"{name}.csv")
+        with atomic(out / f"{name}.csv") as tmp:
+            table.to_csv(tmp, index=False)
     return tables
 
 

@@ -15,22 +15,10 @@ import jinja2
 
 from . import __version__
 from .errors import InputError
-from .scenes import (
-    PROFILE_BIN,
-    PROFILE_SUBSTRIPS,
-    WALL_GRAIN_DIAMETER,
-    Material,
-    PlaneShear,
-    Poiseuille,
-    Scene,
-    ShearWithGravity,
-)
+from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from .rundir import CHECKPOINTS, DECK_NAME, PACKING_DATA
+from .scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
 from .walls import wall_layout
-
-DECK_NAME = "deck.lmp"
-PACKING_DATA = "packing.data"
-#: The two checkpoint files a run alternates between.
-CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 
 #: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
 SKIN = 0.3
@@ -102,7 +90,7 @@ def contact_commands(material: Material, timestep: float) -> str:
 
 def _plane_shear_context(scene: PlaneShear) -> dict:
     return dict(
-        rate=scene.rate,
+        rate=scene.shear_rate_value,
         dump_every=scene.dump_every,
         profile_every=scene.profile_every,
         strips=scene.strips,

@@ -1,27 +1,12 @@
 """Running a scene: in-process through the ``lammps`` module, serial or under MPI.
 
-A run directory holds everything about one run::
+The engine drives LAMMPS and does nothing else: it prepares a run directory
+(lmpgran.rundir names its files), runs the deck there and records how the execution went;
+reading the results back is lmpgran.outputs'.
 
-    scene.json        the scene (what was asked)
-    deck.lmp          the standalone deck (``lmp -in deck.lmp`` runs it unchanged)
-    packing.data      the start configuration: a prepared packing (plane shear) or the walls
-                      and a loose start between them (wall scenes)
-    thermo.dat        per thermo interval: streaming-free stresses, mu, phi (plane shear);
-                      wall gap, mean velocity, wall forces (wall scenes)
-    profiles.dat      in-situ strip profile blocks, when a wall scene asks for them, and
-    profiles.parquet  their average over the detected steady window
-    dump.lammpstrj    snapshots, when the scene asks for them
-    checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
-                      temporary name, checked healthy, then renamed over the older one)
-    log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
-    .execute.json     written when the execution reaches the last step
-    run.json          provenance and steady results, written last: a run is complete iff it
-                      exists with status "complete"
-
-Each scene tells the engine what it needs: its steps and timestep, its progress variable
-(``progress_name``, ``progress_per_step``, ``progress_total``), the variable that shows a
-blow-up (``watch_variable``), its thermo columns, how to write its start configuration
-(``write_start``) and its steady results (``steady_report``, ``summary``).
+The scene gives its steps, timestep and progress (``progress_per_step``, ``progress_total``);
+its recipe (lmpgran.recipes) the progress variable's name, the variable that shows a blow-up
+(``watch_variable``) and how to write its start configuration (``write_start``).
 
 The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
 continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
@@ -46,29 +31,22 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import pandas as pd
-
-from . import __version__, health
-from .decks import CHECKPOINTS, DECK_NAME, PACKING_DATA, render_deck
+from . import health
+from .decks import render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
-from .lammps_env import find_mpi_library, lammps_module, mpirun_executable
-from .profiles import STRIPS_FILE, read_profiles, truncate_strips
-from .scenes import Scene, scene_from_dict
-from .thermo import THERMO_FILE, Estimate, read_thermo, truncate_thermo
+from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
+from .outputs import RunResult, finish, result_of
+from .profiles import truncate_strips
+from .recipes import recipe_for
+from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, atomic, read_scene,
+                     write_json)
+from .scenes import Scene
+from .thermo import truncate_thermo
 
-RUN_RECORD = "run.json"
-SCENE_FILE = "scene.json"
-DUMP_FILE = "dump.lammpstrj"
-RESUME_DECK = "deck.resume.lmp"
-#: A checkpoint being written, before its health check (``*`` is its step).
-PENDING_CHECKPOINT = ".pending.*.restart"
-#: Written by an execution that reached the last step (so only run.json is left to write).
-EXECUTION_RECORD = ".execute.json"
-#: How an MPI worker's error reaches the process that launched it.
-OUTCOME_FILE = ".outcome.json"
+__all__ = ["run", "resume", "execute", "prepare_run_directory", "prepare_resume", "finish", "result_of",
+           "RunResult", "raise_outcome", "forwarding_stop_signal"]
 #: Progress updates per run (each is one chunk of the LAMMPS run).
 PROGRESS_CHUNKS = 100
 #: Longest a chunk should run, in wall seconds: a stop signal waits for the end of a chunk.
@@ -83,68 +61,21 @@ HEALTH_SECONDS = 10.0
 STOP_SIGNAL = signal.SIGUSR1
 
 
-@dataclass
-class RunResult:
-    """What a finished run gives back: its directory, thermo table, steady values and record."""
-
-    workdir: Path
-    thermo: pd.DataFrame
-    steady: dict[str, Estimate]
-    record: dict = field(repr=False)
-    #: Steady strip profiles (wall scenes run with profiles), else None.
-    profiles: pd.DataFrame | None = field(default=None, repr=False)
-
-    @property
-    def mu(self) -> Estimate:
-        return self.steady["mu"]
-
-    @property
-    def phi(self) -> Estimate:
-        return self.steady["phi"]
-
-    @property
-    def inertial_number(self) -> Estimate:
-        return self.steady["I"]
-
-    def summary(self) -> str:
-        return _recorded_scene(self.record["scene"], "run.json").summary(self.steady, self.record)
-
-
-def _write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
-
-
 def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | None = None) -> Path:
     """Write the scene, start configuration and standalone deck into ``workdir`` (nothing is run)."""
-    workdir = Path(workdir)
-    if workdir.joinpath(RUN_RECORD).exists():
+    rundir = RunDir(workdir)
+    workdir = rundir.path
+    if rundir.holds_run():
         raise InputError(f"workdir: {workdir} already holds a run; use resume or a new directory")
-    if any(workdir.joinpath(name).exists() for name in CHECKPOINTS):
+    if rundir.checkpoints():
         # Starting afresh would lose it, and its stale checkpoints could mix into a later resume.
         raise InputError(f"workdir: {workdir} holds an unfinished run; continue it with "
                          f"'lmpgran run --resume {workdir}', or use a new directory")
     workdir.mkdir(parents=True, exist_ok=True)
-    key = scene.write_start(workdir / PACKING_DATA, cache=cache)
-    workdir.joinpath(DECK_NAME).write_text(render_deck(scene).text)
-    _write_json_atomic(workdir / SCENE_FILE, {**scene.to_dict(), "packing_key": key})
+    key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
+    rundir.deck.write_text(render_deck(scene).text)
+    rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return workdir
-
-
-def read_scene(workdir: Path) -> Scene:
-    path = workdir / SCENE_FILE
-    if not path.exists():
-        raise InputError(f"workdir: {workdir} has no {SCENE_FILE}; it is not an lmpgran run directory")
-    data = json.loads(path.read_text())
-    data.pop("packing_key", None)
-    return _recorded_scene(data, str(path))
-
-
-def _recorded_scene(data: dict, where: str) -> Scene:
-    """A scene as lmpgran recorded it (in scene.json or run.json), private fields included."""
-    data = dict(data)
-    return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
 
 
 def checkpoint_step(path: Path) -> int | None:
@@ -203,9 +134,10 @@ def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
     found = latest_checkpoint(workdir)
     if found is not None:
         step = found[1]
-        truncate_thermo(workdir / THERMO_FILE, step)
-        truncate_strips(workdir / STRIPS_FILE, step)
-        truncate_dump(workdir / DUMP_FILE, step)
+        rundir = RunDir(workdir)
+        truncate_thermo(rundir.thermo, step)
+        truncate_strips(rundir.strips, step)
+        truncate_dump(rundir.dump, step)
     return found
 
 
@@ -294,10 +226,8 @@ class _Checkpoints:
         """Promote the pending checkpoint of ``step`` (rank 0 wrote it) to the older slot."""
         target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
         if self.rank0:
-            pending = self.workdir / self.pending(step)
-            with pending.open("rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(pending, self.workdir / target)
+            with atomic(self.workdir / target) as tmp:
+                os.replace(self.workdir / self.pending(step), tmp)
         self.latest = target
 
 
@@ -319,7 +249,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
     there (for the process that launched the ranks).
     """
     _check_seconds(checkpoint_seconds)
-    workdir = Path(workdir).resolve()
+    rundir = RunDir(Path(workdir).resolve())
+    workdir = rundir.path
     scene = read_scene(workdir)
     lammps = lammps_module()
     cwd = os.getcwd()
@@ -328,7 +259,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
     try:
         rank0 = _is_rank_zero(lmp)
         if rank0:  # records of an earlier execution
-            workdir.joinpath(EXECUTION_RECORD).unlink(missing_ok=True)
+            rundir.clear_execution()
             if outcome is not None:
                 outcome.unlink(missing_ok=True)
         found = None
@@ -336,12 +267,12 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
             found = prepare_resume(workdir) if rank0 else latest_checkpoint(workdir)
         restart = None if found is None else found[0]
         deck = render_deck(scene, restart=restart)
-        deck_name = DECK_NAME if restart is None else RESUME_DECK
+        deck_file = rundir.deck if restart is None else rundir.resume_deck
         if rank0 and restart is not None:
-            workdir.joinpath(RESUME_DECK).write_text(deck.text)  # the lines errors refer to
-        lmp.command("log log.lammps" if restart is None else "log log.resume.lammps append")
+            deck_file.write_text(deck.text)  # the lines errors refer to
+        lmp.command(f"log {LOG_FILE}" if restart is None else f"log {RESUME_LOG} append")
         for number, line in enumerate(deck.setup.splitlines(), 1):
-            _command(lmp, line, f"{deck_name} line {number}")
+            _command(lmp, line, f"{deck_file.name} line {number}")
         checkpoints = _Checkpoints(workdir, restart, rank0)
         checkpoints.clear_pending()
         # The deck's own checkpoint interval, to pending files: the same steps as `lmp -in`
@@ -351,7 +282,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
                     checkpoint_seconds=checkpoint_seconds, resumed_from=restart)
     except tuple(_OUTCOMES.values()) as exc:
         if outcome is not None and rank0:
-            _write_json_atomic(outcome, {"type": type(exc).__name__, "message": str(exc)})
+            write_json(outcome, {"type": type(exc).__name__, "message": str(exc)})
         raise
     finally:
         lmp.close()
@@ -415,13 +346,13 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                 bar.update(scene.progress_per_step * step - bar.n)
             if stopping and step < total:
                 raise RunStopped(
-                    f"{STOP_SIGNAL.name} received: stopped at {scene.progress_name} "
+                    f"{STOP_SIGNAL.name} received: stopped at {recipe_for(scene).progress_name} "
                     f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
                     f"{checkpoints.latest}; continue with: lmpgran run --resume {checkpoints.workdir}")
     wall = time.perf_counter() - started
     checkpoints.clear_pending()
     if rank0:
-        _write_json_atomic(checkpoints.workdir / EXECUTION_RECORD, {
+        RunDir(checkpoints.workdir).write_execution({
             "wall_seconds": wall,
             "steps_run": step - start,
             "atoms": natoms,
@@ -439,8 +370,10 @@ def _progress_bar(scene: Scene, start_step: int, enabled: bool):
         return None
     from tqdm.auto import tqdm
 
-    name = scene.progress_name
-    bar = tqdm(total=scene.progress_total, unit=name, desc=scene.kind, file=sys.stderr,
+    name = recipe_for(scene).progress_name
+    # The total is where the last step lands (steps are whole, so it may pass the nominal
+    # strain or time by a fraction of a step): the bar never runs past it.
+    bar = tqdm(total=scene.progress_per_step * scene.steps, unit=name, desc=scene.kind, file=sys.stderr,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| " + name + " {n:.2f}/{total:.2f} [{elapsed}<{remaining}]")
     bar.update(scene.progress_per_step * start_step)
     return bar
@@ -452,10 +385,11 @@ def _quick_check(lmp, scene: Scene, natoms: int) -> None:
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
-    watched = lmp.extract_variable(scene.watch_variable)
+    watch = recipe_for(scene).watch_variable
+    watched = lmp.extract_variable(watch)
     if not math.isfinite(watched):
         raise SimulationError(
-            f"{scene.watch_variable} is NaN: timestep too large for E={scene.material.youngs_modulus:g} "
+            f"{watch} is NaN: timestep too large for E={scene.material.youngs_modulus:g} "
             f"(dt_fraction={scene.dt_fraction:g})"
         )
 
@@ -473,13 +407,14 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
     if not isinstance(ranks, int) or isinstance(ranks, bool) or ranks < 1:
         raise InputError(f"ranks: must be an integer >= 1, got {ranks!r}")
     _check_seconds(checkpoint_seconds)
-    workdir = Path(workdir)
-    if resume and workdir.joinpath(RUN_RECORD).exists():
+    rundir = RunDir(workdir)
+    workdir = rundir.path
+    if resume and rundir.holds_run():
         return result_of(workdir)  # finished runs are never rerun
-    if resume and workdir.joinpath(SCENE_FILE).exists():
+    if resume and rundir.scene_file.exists():
         if read_scene(workdir) != scene:
             raise InputError(f"workdir: {workdir} holds a different scene; cannot resume it with this one")
-        if workdir.joinpath(EXECUTION_RECORD).exists():
+        if rundir.execution_file.exists():
             return finish(scene, workdir)  # it ran to the end; only its results were not written
     else:
         prepare_run_directory(scene, workdir, cache=cache)
@@ -521,13 +456,14 @@ def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool,
         cmd.append("--resume")
     if not progress:
         cmd.append("--no-progress")
-    outcome = workdir / OUTCOME_FILE
+    outcome = RunDir(workdir).outcome_file
     outcome.unlink(missing_ok=True)
-    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL) as proc, forwarding_stop_signal(proc):
+    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=child_environment()) as proc, \
+            forwarding_stop_signal(proc):
         returncode = proc.wait()
     raise_outcome(workdir)
     if returncode != 0:
-        raise SimulationError(f"mpirun -np {ranks} exited with status {returncode}; see {workdir}/log.lammps")
+        raise SimulationError(f"mpirun -np {ranks} exited with status {returncode}; see {workdir / LOG_FILE}")
 
 
 #: The errors an MPI worker hands back to its launcher (see _worker_main).
@@ -536,60 +472,11 @@ _OUTCOMES = {cls.__name__: cls for cls in (RunStopped, LammpsError, SimulationEr
 
 def raise_outcome(workdir: Path) -> None:
     """Raise the error an engine worker of ``workdir`` stopped with, if it recorded one."""
-    path = Path(workdir) / OUTCOME_FILE
+    path = RunDir(workdir).outcome_file
     if path.exists():
         error = json.loads(path.read_text())
         path.unlink()
         raise _OUTCOMES[error["type"]](error["message"])
-
-
-def finish(scene: Scene, workdir: str | Path) -> RunResult:
-    """Write run.json (and the steady profiles) of a run whose execution reached its last step.
-
-    For runners other than :func:`run` (e.g. a site's ``lmp`` on the standalone deck): they
-    write EXECUTION_RECORD first, then call this.
-    """
-    workdir = Path(workdir)
-    executed = json.loads(workdir.joinpath(EXECUTION_RECORD).read_text())
-    thermo = read_thermo(workdir / THERMO_FILE, scene.thermo_columns)
-    steady, reported = scene.steady_report(thermo, workdir)
-    previous = workdir / RUN_RECORD
-    record = {
-        "status": "complete",
-        "lmpgran_version": __version__,
-        "lammps_version": executed["lammps_version"],
-        "scene": scene.to_dict(),
-        "scene_derived": scene.derived(),
-        "timestep": scene.timestep,
-        "lees_edwards": scene.lees_edwards,
-        "dump": DUMP_FILE if scene.dump_every else None,
-        "ranks": executed["ranks"],
-        "wall_seconds": executed["wall_seconds"],
-        "steps_run": executed["steps_run"],
-        "resumed_from": executed["resumed_from"],
-        "health": executed.get("health"),
-        "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
-        "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
-        **reported,
-    }
-    if previous.exists():
-        raise SimulationError(f"{previous} appeared while running: two runs share {workdir}")
-    _write_json_atomic(previous, record)
-    return RunResult(workdir=workdir, thermo=thermo, steady=steady, record=record,
-                     profiles=read_profiles(workdir))
-
-
-def result_of(workdir: str | Path) -> RunResult:
-    """The result of a finished run directory."""
-    workdir = Path(workdir)
-    path = workdir / RUN_RECORD
-    if not path.exists():
-        raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
-    record = json.loads(path.read_text())
-    steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
-    columns = _recorded_scene(record["scene"], str(path)).thermo_columns
-    return RunResult(workdir=workdir, thermo=read_thermo(workdir / THERMO_FILE, columns), steady=steady,
-                     record=record, profiles=read_profiles(workdir))
 
 
 def _worker_main(argv: list[str] | None = None) -> int:
@@ -606,7 +493,7 @@ def _worker_main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         execute(args.workdir, resume=args.resume, progress=not args.no_progress,
-                checkpoint_seconds=args.checkpoint_seconds, outcome=args.workdir.resolve() / OUTCOME_FILE)
+                checkpoint_seconds=args.checkpoint_seconds, outcome=RunDir(args.workdir.resolve()).outcome_file)
     except tuple(_OUTCOMES.values()) as exc:
         return STOPPED_STATUS if isinstance(exc, RunStopped) else 3
     return 0

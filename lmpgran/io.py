@@ -45,11 +45,11 @@ from MDAnalysis.lib.util import store_init_arguments
 from MDAnalysis.topology.base import TopologyReaderBase
 
 from .errors import InputError
+from .rundir import RUN_RECORD
 
 FORMAT = "LMPGRAN"
 POSITIONS = "positions64"
 VELOCITIES = "velocities64"
-RUN_INFO = "run.json"
 META_KEYWORDS = ("shear_rate", "timestep")
 
 # Coordinate conventions of `dump custom`, in the order they are preferred.
@@ -405,7 +405,7 @@ def _map(file, path) -> mmap.mmap:
 
 
 def _read_run_info(dump: Path) -> dict:
-    path = dump.with_name(RUN_INFO)
+    path = dump.with_name(RUN_RECORD)
     if not path.exists():
         return {}
     try:

@@ -1,4 +1,4 @@
-"""Finding and loading the LAMMPS python module from the PyPI wheel.
+"""Finding and loading the LAMMPS python module from the PyPI wheel, and its MPI programs.
 
 The wheel's ``liblammps.so`` links to ``libmpi.so.12``, which the ``mpich`` wheel installs in
 ``<prefix>/lib``. That directory is not on the loader path, so we preload the library with
@@ -67,6 +67,15 @@ def lmp_executable() -> Path:
 def mpirun_executable() -> Path:
     exe = bin_dir() / "mpirun"
     return exe if exe.exists() else Path("mpirun")
+
+
+def child_environment() -> dict[str, str]:
+    """The environment for a Python child (an MPI rank): this process's, with the directory
+    that holds this lmpgran first on PYTHONPATH, so the child imports the same lmpgran (from
+    a source checkout too) whatever its working directory."""
+    root = str(Path(__file__).resolve().parent.parent)
+    paths = [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != root]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
 
 
 def info() -> dict:

@@ -10,7 +10,6 @@ Prepared packings are cached as ``packing.data`` (a LAMMPS data file) plus ``pac
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -23,9 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .decks import PACKING_DATA, PACKING_DT_FRACTION, render_packing_deck
+from .decks import PACKING_DT_FRACTION, render_packing_deck
 from .errors import SimulationError
+from .identity import key as identity_key
 from .lammps_env import lammps_module
+from .rundir import LOG_FILE, PACKING_DATA, write_json
 from .scenes import PlaneShear
 
 PRESSURE_TOLERANCE = 0.02
@@ -72,7 +73,7 @@ def packing_key(scene: PlaneShear) -> str:
         "material": asdict(scene.material),
         "recipe": 1,
     }
-    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+    return identity_key(identity)
 
 
 def loose_start(grains: int, polydispersity: float, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -120,7 +121,7 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
     deck = render_packing_deck(scene, initial="initial.data", chunk=CHUNK_STEPS)
     (workdir / "packing.lmp").write_text(deck)
     lammps = lammps_module()
-    lmp = lammps.lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none", "-nocite"])
+    lmp = lammps.lammps(cmdargs=["-log", str(workdir / LOG_FILE), "-screen", "none", "-nocite"])
     cwd = os.getcwd()
     try:
         os.chdir(workdir)
@@ -176,7 +177,7 @@ def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bo
             "lmpgran_version": __version__,
             **state,
         }
-        building.joinpath(PACKING_META).write_text(json.dumps(meta, indent=2))
+        write_json(building / PACKING_META, meta)
         if refresh and final.exists():
             shutil.rmtree(final)
         try:

@@ -34,13 +34,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
-from .thermo import Estimate, block_average, replace_text
+from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from .rundir import PACKING_DATA, PROFILES_FILE, STRIPS_FILE, atomic, write_text
+from .thermo import Estimate, block_average
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
-STRIPS_FILE = "profiles.dat"
-PROFILES_FILE = "profiles.parquet"
 STRIP_COLUMNS = ["bin", "y_box", "count", "area", "mass", "px", "s_xx", "s_yy", "s_xy"]
 SUMMED_COLUMNS = ["area", "mass", "px", "s_xx", "s_yy", "s_xy"]
 
@@ -164,7 +163,7 @@ def truncate_strips(path: Path, last_step: int) -> None:
             keep = int(fields[0]) <= last_step
         if keep:
             kept.append(line)
-    replace_text(path, "".join(kept))
+    write_text(path, "".join(kept))
 
 
 def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
@@ -253,9 +252,8 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
     if scene.profile_every and strips_path.exists():
         profiles = strip_profiles(scene, read_strips(strips_path), window, steady["gap"].mean)
         if profiles is not None:
-            tmp = Path(workdir) / f".{PROFILES_FILE}.tmp"  # never a half-written table
-            profiles.to_parquet(tmp, index=False)
-            tmp.replace(Path(workdir) / PROFILES_FILE)
+            with atomic(Path(workdir) / PROFILES_FILE) as tmp:  # never a half-written table
+                profiles.to_parquet(tmp, index=False)
             extra["profiles"] = PROFILES_FILE
     extra["recording"] = recording(scene, profiles)
     return steady, extra
@@ -291,7 +289,7 @@ def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
     area = inside["count"] / inside["number_density"]
     for a in ("xx", "yy", "xy"):
         inside[f"sigma_{a}"] = -inside[f"s_{a}"] / area
-    inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / "packing.data")
+    inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / PACKING_DATA)
     mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sigma_xx", "sigma_yy", "sigma_xy"]].mean()
     out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
     for a in ("sigma_xx", "sigma_yy", "sigma_xy"):
@@ -309,9 +307,8 @@ def shear_report(scene, workdir: Path) -> dict:
     profiles = shear_profiles(scene, workdir)
     if profiles is None:
         return {"profiles": None}
-    tmp = Path(workdir) / f".{PROFILES_FILE}.tmp"
-    profiles.to_parquet(tmp, index=False)
-    tmp.replace(Path(workdir) / PROFILES_FILE)
+    with atomic(Path(workdir) / PROFILES_FILE) as tmp:
+        profiles.to_parquet(tmp, index=False)
     return {"profiles": PROFILES_FILE}
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -19,6 +20,7 @@ import pandas as pd
 
 from . import __version__
 from .errors import InputError
+from .rundir import RUN_RECORD, RunDir, write_text
 
 #: The paper's values that the report checks (Kharel & Rognon: mu(I) fit, Fig. 4b, Eq. 12).
 PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
@@ -52,7 +54,7 @@ def workflow(name: str) -> Path:
 
 # ---- runs ---------------------------------------------------------------------------------
 
-def run_studies(plan: Plan, out: Path, *, jobs: int, run: bool, progress: bool):
+def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: bool):
     """Load (and, with ``run``, run locally) the plan's studies under ``out/study``."""
     from .study import load_study, run_complete, run_local
 
@@ -60,7 +62,7 @@ def run_studies(plan: Plan, out: Path, *, jobs: int, run: bool, progress: bool):
     for study in studies:
         missing = [job for job in study.jobs if not run_complete(job)]
         if missing and run:
-            run_local(study, workers=jobs, progress=progress)
+            run_local(study, workers=workers, progress=progress)
         elif missing:
             raise InputError(
                 f"study {study.name}: {len(missing)} of {len(study.jobs)} jobs are not finished in "
@@ -99,8 +101,8 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
 
     rows = []
     for directory in job_dirs:
-        record = json.loads((directory / "run.json").read_text())
-        universe = load(directory / "dump.lammpstrj")
+        record = RunDir(directory).record()
+        universe = load(RunDir(directory).dump)
         frames = steady_frames(universe, record)
         lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
         blocks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
@@ -186,9 +188,15 @@ def scene_needs() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool = True,
-              accuracy: bool = True, progress: bool = True) -> Path:
-    """Run (or collect) everything behind the paper's results; write ``out/report.md``."""
+def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: bool = True,
+              accuracy: bool = True, progress: bool = True, jobs: int | None = None) -> Path:
+    """Run (or collect) everything behind the paper's results; write ``out/report.md``.
+
+    ``workers`` local runs go at once; ``jobs`` is its deprecated name (removed in the next release).
+    """
+    if jobs is not None:
+        warnings.warn("reproduce(jobs=...) is deprecated; use workers=", DeprecationWarning, stacklevel=2)
+        workers = jobs
     from .analysis import figures as analysis_figures
     from .analysis.clusters import fit_length_scaling, fit_size_distribution
     from .continuum import fit_local
@@ -199,7 +207,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool =
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    studies = run_studies(plan, out, jobs=jobs, run=run, progress=progress)
+    studies = run_studies(plan, out, workers=workers, run=run, progress=progress)
     fig1 = profile_run(plan, out, progress=progress)
     jobs_done = [job for study in studies for job in study.jobs if run_complete(job)]
     shear_dirs = [j.directory for j in jobs_done if j.scene.kind == "plane-shear"]
@@ -239,30 +247,25 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool =
               "", _table(scene_needs())]
     if accuracy:
         lines += section_accuracy(out / "accuracy", plan)
-    records = [json.loads(p.read_text()) for p in out.rglob("run.json")]
+    records = [json.loads(p.read_text()) for p in out.rglob(RUN_RECORD)]
     wall = sum(r["wall_seconds"] for r in records)
     atom_steps = sum(r["atom_steps_per_second"] * r["wall_seconds"] for r in records)
     lines += ["", f"Cost: the {len(records)} runs in this directory took {wall / 60:.1f} min of wall time "
                   f"({atom_steps:.3g} atom-steps); this report took {time.perf_counter() - started:.0f} s "
                   "to build, reusing the runs already finished here."]
     report = out / "report.md"
-    tmp = out / ".report.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(report)
+    write_text(report, "\n".join(lines) + "\n")
     return report
 
 
 def section_fig1(result, figures: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from .analysis import StripProfiles
     from .io import load
 
     stress = result.profiles
-    universe = load(result.workdir / "dump.lammpstrj")
+    universe = load(RunDir(result.workdir).dump)
     frames = steady_frames(universe, result.record)
     kinematics = StripProfiles(universe.atoms).run(frames=frames).results.profile
     rate = result.record["lees_edwards"]["shear_rate"]
@@ -300,7 +303,7 @@ def section_fig2(shear_dirs: list[Path], sweep: pd.DataFrame, figures: Path) -> 
 
     lines = ["", "## Fig. 2: velocity-gradient maps, jammed triplets and vorticity", ""]
     for _, row in sweep.iloc[[0, -1]].iterrows():
-        universe = load(row["dir"] / "dump.lammpstrj")
+        universe = load(RunDir(row["dir"]).dump)
         universe.trajectory[-1]
         rate = universe.trajectory.shear_rate
         tri = triangulate(universe.atoms, rate)

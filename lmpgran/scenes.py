@@ -12,6 +12,11 @@ Contacts are linear springs (2D): the normal stiffness per unit overlap is k_n =
 of P, i.e. a force per length per unit strain times the unit disc thickness), the tangential one
 k_t = k_n * stiffness_ratio, with Coulomb friction mu_g and a normal dashpot tuned so that the
 restitution coefficient is exactly e for every pair of sizes.
+
+Scenes are inert data: validation and the run schedule (steps, intervals) only. What a scene
+kind needs to run (its start, thermo columns, steady report) is its recipe, in lmpgran.recipes.
+Numbers are stored as floats, so PlaneShear(pressure=1) and PlaneShear(pressure=1.0) are one
+scene with one identity (lmpgran.identity).
 """
 from __future__ import annotations
 
@@ -19,11 +24,14 @@ import dataclasses
 import math
 import numbers
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import InputError
+from .geometry import (LAYER_SOLID_FRACTION, MIN_HEIGHT, PROFILE_BIN, PROFILE_SUBSTRIPS,  # noqa: F401
+                       WALL_GRAIN_DIAMETER, mean_disc_area)
 
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
 MIN_STEPS_PER_COLLISION = 10.0
@@ -91,6 +99,14 @@ def read_toml(path: str | Path, what: str) -> dict:
         raise InputError(f"{what}: {path} is not valid TOML ({exc})") from None
 
 
+def _store_floats(obj) -> None:
+    """Store every validated number of a float field as a float (1 and 1.0 are one value)."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if "float" in str(f.type) and isinstance(value, numbers.Real) and not isinstance(value, bool):
+            object.__setattr__(obj, f.name, float(value))
+
+
 def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
@@ -135,6 +151,7 @@ class Material:
         r = _number("material.stiffness_ratio", self.stiffness_ratio)
         _require("material.stiffness_ratio", self.stiffness_ratio, 0 < r <= 1, "in (0, 1]")
         _positive("material.density", self.density)
+        _store_floats(self)
 
     @property
     def normal_stiffness(self) -> float:
@@ -221,6 +238,7 @@ class PlaneShear:
             _positive("inertial_number", self.inertial_number)
         else:
             _positive("shear_rate", self.shear_rate)
+        _store_floats(self)
         _positive("strain", self.strain)
         t = _number("transient_strain", self.transient_strain)
         _require("transient_strain", t, 0 <= t < self.strain, f"in [0, strain={self.strain:g})")
@@ -232,7 +250,7 @@ class PlaneShear:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
         _check_run_settings(self)
-        if self.timestep * self.rate > 1e-3:
+        if self.timestep * self.shear_rate_value > 1e-3:
             raise InputError(
                 f"inertial_number: {self.inertial_number_value:g} shears the box by more than "
                 f"1e-3 per step at E={self.material.youngs_modulus:g}; lower I or E"
@@ -241,15 +259,22 @@ class PlaneShear:
 
     # Derived quantities, in dimensionless units.
     @property
-    def rate(self) -> float:
-        """Shear rate gamma_dot = I sqrt(P/rho) / d."""
+    def shear_rate_value(self) -> float:
+        """The shear rate gamma_dot = I sqrt(P/rho) / d, whichever of the two was given."""
         if self.shear_rate is not None:
-            return float(self.shear_rate)
-        return float(self.inertial_number) * math.sqrt(self.pressure / self.material.density)
+            return self.shear_rate
+        return self.inertial_number * math.sqrt(self.pressure / self.material.density)
+
+    @property
+    def rate(self) -> float:
+        """Deprecated alias of :attr:`shear_rate_value` (removed in the next release)."""
+        warnings.warn("PlaneShear.rate is deprecated; use shear_rate_value", DeprecationWarning, stacklevel=2)
+        return self.shear_rate_value
 
     @property
     def inertial_number_value(self) -> float:
-        return self.rate / math.sqrt(self.pressure / self.material.density)
+        """The imposed inertial number I, whichever of I and the shear rate was given."""
+        return self.shear_rate_value / math.sqrt(self.pressure / self.material.density)
 
     @property
     def collision_time(self) -> float:
@@ -261,7 +286,7 @@ class PlaneShear:
         return self.dt_fraction * self.collision_time
 
     def steps_for(self, strain: float) -> int:
-        return max(1, round(strain / (self.rate * self.timestep)))
+        return max(1, round(strain / (self.shear_rate_value * self.timestep)))
 
     @property
     def steps(self) -> int:
@@ -285,8 +310,7 @@ class PlaneShear:
     @property
     def strips(self) -> int:
         """Strips of about PROFILE_BIN across the (roughly square) box of a dense packing."""
-        p = self.material.polydispersity
-        height = math.sqrt(self.grains * math.pi / 4 * (1 + p * p / 3) / LAYER_SOLID_FRACTION)
+        height = math.sqrt(self.grains * mean_disc_area(self.material.polydispersity) / LAYER_SOLID_FRACTION)
         return max(1, round(height / PROFILE_BIN))
 
     @property
@@ -301,11 +325,6 @@ class PlaneShear:
         return unit * max(1, round(self.steps_for(self.checkpoint_strain) / unit))
 
     @property
-    def atoms(self) -> int:
-        """The atoms LAMMPS integrates."""
-        return self.grains
-
-    @property
     def kinetic_scale(self) -> float:
         """Expected kinetic energy per grain of the velocity fluctuations: a mean grain moving
         at the confining velocity scale sqrt(P/rho), which dense flows (I < 1) stay below."""
@@ -314,83 +333,19 @@ class PlaneShear:
     def to_dict(self) -> dict:
         return _to_dict(self)
 
-    # What the engine asks of every scene (see lmpgran.engine): progress, thermo, results.
-    progress_name = "strain"
-    watch_variable = "Pyy"
-
+    # The run's progress, in strain (see lmpgran.recipes for the rest of what the engine asks).
     @property
     def progress_total(self) -> float:
         return self.strain
 
     @property
     def progress_per_step(self) -> float:
-        return self.rate * self.timestep
-
-    @property
-    def thermo_columns(self) -> list[str]:
-        from .thermo import THERMO_COLUMNS
-
-        return THERMO_COLUMNS
+        return self.shear_rate_value * self.timestep
 
     @property
     def lees_edwards(self) -> dict | None:
-        return {"shear_rate": self.rate, "sheared_boundary": "y"}
+        return {"shear_rate": self.shear_rate_value, "sheared_boundary": "y"}
 
-    def derived(self) -> dict:
-        return {
-            "shear_rate": self.rate,
-            "inertial_number": self.inertial_number_value,
-            "collision_time": self.collision_time,
-            "timestep": self.timestep,
-            "steps": self.steps,
-            "thermo_every": self.thermo_every,
-            "dump_every": self.dump_every,
-            "profile_every": self.profile_every,
-            "checkpoint_every": self.checkpoint_every,
-        }
-
-    def write_start(self, path: Path, *, cache: Path | None = None) -> str:
-        """Write the start configuration (a prepared, cached packing) to ``path``; return its key."""
-        import shutil
-
-        from .packing import prepare_packing
-
-        packing = prepare_packing(self, cache=cache)
-        shutil.copyfile(packing.data_file, path)
-        return packing.key
-
-    def steady_report(self, thermo, workdir: Path) -> tuple[dict, dict]:
-        """Steady estimates after the transient strain, and nothing else for run.json."""
-        from .thermo import steady_state
-
-        from .profiles import shear_report
-
-        steady = steady_state(thermo, transient_strain=self.transient_strain, shear_rate=self.rate,
-                              density=self.material.density)
-        return steady, shear_report(self, workdir)
-
-    def summary(self, steady: dict, record: dict) -> str:
-        return (
-            f"I   = {steady['I']:.4g}   (imposed {self.inertial_number_value:.4g})\n"
-            f"mu  = {steady['mu']:.4g}\n"
-            f"phi = {steady['phi']:.4g}\n"
-            f"Pyy = {steady['Pyy']:.4g}   Pxx = {steady['Pxx']:.4g}\n"
-            f"wall time {record['wall_seconds']:.1f} s, {record['atom_steps_per_second']:.3g} atom-steps/s"
-            f" on {record['ranks']} rank(s)"
-        )
-
-
-#: Solid fraction at which the flowing grains fill the nominal H x H layer (dense 2D flow), so
-#: the steady wall-to-wall gap comes out close to H.
-LAYER_SOLID_FRACTION = 0.80
-#: Wall grains have mean diameter 2d (paper, Figs. 6a and 7a), with the grains' polydispersity.
-WALL_GRAIN_DIAMETER = 2.0
-#: Two wall rows (2d each) plus a flowing layer several grains thick.
-MIN_HEIGHT = 10.0
-#: Strip width of the in-situ profiles, in d (the paper's 0.5d). LAMMPS bins grain centres in
-#: PROFILE_SUBSTRIPS finer bins per strip, so that each grain can be spread over its disc.
-PROFILE_BIN = 0.5
-PROFILE_SUBSTRIPS = 5
 #: Largest wall displacement per step, in d: beyond it a contact is crossed in a few steps.
 MAX_WALL_STEP = 1e-3
 
@@ -437,8 +392,6 @@ class _WallFlow:
     allow_unstable: bool = field(default=False, kw_only=True)
 
     kind = "walls"
-    progress_name = "time"
-    watch_variable = "gap"
     #: Body force direction on the flowing grains.
     gravity_vector = (0, -1)
 
@@ -463,6 +416,7 @@ class _WallFlow:
             raise InputError(f"wall_velocity: {self.wall_velocity:g} moves the wall more than "
                              f"{MAX_WALL_STEP:g}d per step at E={self.material.youngs_modulus:g}; lower it")
         _check_step_limit(self, "time", self.time)
+        _store_floats(self)
 
     def _check_wall_velocity(self) -> None:
         raise NotImplementedError
@@ -486,8 +440,7 @@ class _WallFlow:
     @property
     def flow_grains(self) -> int:
         """Flowing grains filling H x L_x at LAYER_SOLID_FRACTION (mean disc area pi<d^2>/4)."""
-        p = self.material.polydispersity
-        mean_area = math.pi / 4 * (1 + p * p / 3)
+        mean_area = mean_disc_area(self.material.polydispersity)
         return max(MIN_GRAINS, round(LAYER_SOLID_FRACTION * self.height * self.width / mean_area))
 
     @property
@@ -532,13 +485,6 @@ class _WallFlow:
         return unit * max(1, round(self.steps_for(self.checkpoint_time) / unit))
 
     @property
-    def atoms(self) -> int:
-        """The atoms LAMMPS integrates: the flowing grains and both walls' grains."""
-        from .walls import wall_layout
-
-        return len(wall_layout(self).diameters)
-
-    @property
     def kinetic_scale(self) -> float:
         """Expected kinetic energy per flowing grain: a mean grain at the larger of the wall
         speed and the confining velocity scale sqrt(P_w/rho)."""
@@ -548,7 +494,7 @@ class _WallFlow:
     def to_dict(self) -> dict:
         return _to_dict(self)
 
-    # What the engine asks of every scene.
+    # The run's progress, in time (see lmpgran.recipes for the rest of what the engine asks).
     @property
     def progress_total(self) -> float:
         return self.time
@@ -557,50 +503,7 @@ class _WallFlow:
     def progress_per_step(self) -> float:
         return self.timestep
 
-    @property
-    def thermo_columns(self) -> list[str]:
-        from .profiles import WALL_THERMO_COLUMNS
-
-        return WALL_THERMO_COLUMNS
-
     lees_edwards = None
-
-    def derived(self) -> dict:
-        from .walls import wall_layout
-
-        layout = wall_layout(self)
-        return {
-            "width": self.width,
-            "wall_speed": self.wall_speed,
-            "gravity": self.gravity,
-            "flow_grains": self.flow_grains,
-            "wall_grains": {"bottom": layout.bottom_grains, "top": layout.top_grains},
-            "flow_weight_per_length": layout.flow_mass * self.gravity / self.width,
-            "collision_time": self.collision_time,
-            "timestep": self.timestep,
-            "steps": self.steps,
-            "thermo_every": self.thermo_every,
-            "profile_every": self.profile_every,
-            "dump_every": self.dump_every,
-            "checkpoint_every": self.checkpoint_every,
-        }
-
-    def write_start(self, path: Path, *, cache: Path | None = None) -> str:
-        """Write the walls and a loose start of the flowing grains to ``path`` (cheap, not cached)."""
-        from .walls import write_start
-
-        return write_start(self, path)
-
-    def steady_report(self, thermo, workdir: Path) -> tuple[dict, dict]:
-        from .profiles import wall_report
-
-        return wall_report(self, thermo, workdir)
-
-    def summary(self, steady: dict, record: dict) -> str:
-        from .profiles import wall_summary
-
-        return wall_summary(self, steady, record)
-
 
 @dataclass(frozen=True)
 class ShearWithGravity(_WallFlow):

@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .rundir import write_text
 from .stats import Estimate
 
-THERMO_FILE = "thermo.dat"
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
 
 
@@ -39,14 +38,7 @@ def truncate_thermo(path: Path, last_step: int) -> None:
             kept.append(line)
         elif fields[0].isdigit() and int(fields[0]) <= last_step:
             kept.append(line)
-    replace_text(path, "".join(kept))
-
-
-def replace_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so a kill never leaves half of it."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_text(path, "".join(kept))
 
 
 def block_average(values: np.ndarray, blocks: int = 5) -> Estimate:

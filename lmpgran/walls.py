@@ -16,17 +16,15 @@ profile strips, so strips and box faces coincide.
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .scenes import PROFILE_BIN, WALL_GRAIN_DIAMETER
+from .geometry import BOTTOM, FLOW, PROFILE_BIN, TOP, WALL_GRAIN_DIAMETER
+from .identity import key as identity_key
 
-FLOW, BOTTOM, TOP = 1, 2, 3
 #: Solid fraction of the loose random start (random sequential addition jams near 0.55).
 LOOSE_SOLID_FRACTION = 0.45
 MAX_PLACEMENT_TRIES = 100_000
@@ -144,7 +142,7 @@ def start_key(scene) -> str:
     """A hash of what determines the start configuration."""
     identity = {"kind": scene.kind, "height": scene.height, "seed": scene.seed,
                 "material": asdict(scene.material), "recipe": 2}
-    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+    return identity_key(identity)
 
 
 def write_start(scene, path: Path) -> str:

@@ -23,7 +23,7 @@ def lmpgran(*args, cwd=None):
     (["run", "plane-shear", "--dt-fraction", "0.3"], "dt_fraction"),
     (["run", "plane-shear", "--I", "0.1\nrun 10"], "--I"),
     (["run", "couette"], "scene"),
-    (["run", "plane-shear", "--np", "0"], "--np"),
+    (["run", "plane-shear", "--ranks", "0"], "--ranks"),
     (["run", "plane-shear", "--frobnicate", "1"], "unrecognized arguments"),
     (["deck", "plane-shear", "--E", "-3"], "material.youngs_modulus"),
 ])
@@ -34,6 +34,15 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, names):
     assert len(lines) == 1 and lines[0].startswith("lmpgran: error: ") and names in lines[0]
     assert "Traceback" not in out.stderr
     assert list(tmp_path.iterdir()) == []  # no run directory, no LAMMPS log
+
+
+def test_old_option_names_still_work_with_a_note(tmp_path):
+    # --np is the deprecated spelling of --ranks: same value, one line that says so.
+    out = lmpgran("run", "plane-shear", "--np", "0", cwd=tmp_path)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 2
+    assert lines[0].startswith("lmpgran: note: --np is deprecated") and "use --ranks" in lines[0]
+    assert lines[1].startswith("lmpgran: error: --ranks")
 
 
 def test_scene_file_with_unknown_key(tmp_path):

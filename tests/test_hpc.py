@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from lmpgran.errors import InputError
-from lmpgran.hpc import BatchOptions, _array_spec, parse_time, prepare, render, submit
+from lmpgran.study.schedulers import BatchOptions, _array_spec, parse_time, prepare, render, submit
 from lmpgran.study import load_study
 
 STUDY = """
@@ -47,8 +47,8 @@ def bash_n(text: str, tmp_path: Path) -> None:
 @pytest.mark.parametrize("extra", [
     {},
     {"partition": "debug", "account": "proj-42", "modules": ["lammps/2Aug2023", "gcc/12"],
-     "lammps_cmd": "srun lmp -sf opt", "ntasks": 4, "nodes": 1, "time": "2-00:00:00", "max_parallel": 3},
-    {"launcher": "mpirun -np 4", "ntasks": 4},
+     "lammps_cmd": "srun lmp -sf opt", "ranks": 4, "nodes": 1, "time": "2-00:00:00", "max_parallel": 3},
+    {"launcher": "mpirun -np 4", "ranks": 4},
 ])
 def test_scripts_parse(study, tmp_path, scheduler, extra):
     scripts = render(study, BatchOptions(scheduler=scheduler, **extra), tmp_path / "sub")
@@ -127,11 +127,11 @@ def test_bad_free_text_is_refused(study, tmp_path, field, value):
     ({"scheduler": "lsf"}, "--scheduler"),
     ({"time": "1h"}, "--time"),
     ({"time": "10:75:00"}, "--time"),
-    ({"ntasks": 0}, "--ntasks"),
+    ({"ranks": 0}, "--ranks"),
     ({"nodes": -1}, "--nodes"),
     ({"max_parallel": 0}, "--max-parallel"),
     ({"lammps_cmd": "lmp", "launcher": "srun"}, "not both"),
-    ({"scheduler": "pbs", "ntasks": 2}, "--launcher"),
+    ({"scheduler": "pbs", "ranks": 2}, "--launcher"),
 ])
 def test_bad_options(study, tmp_path, options, match):
     with pytest.raises(InputError, match=match):

@@ -14,8 +14,6 @@ import lmpgran
 from lmpgran import health
 from lmpgran.decks import render_deck
 from lmpgran.engine import (
-    CHECKPOINTS,
-    EXECUTION_RECORD,
     checkpoint_step,
     execute,
     latest_checkpoint,
@@ -23,6 +21,7 @@ from lmpgran.engine import (
     resume,
     run,
 )
+from lmpgran.rundir import CHECKPOINTS, EXECUTION_RECORD
 from lmpgran.errors import STOPPED_STATUS, InputError, LammpsError, SimulationError
 from lmpgran.io import load, unwrapped_positions
 from lmpgran.scenes import Material, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
@@ -99,7 +98,7 @@ def test_sigusr1_checkpoints_stops_and_resumes(tmp_path, ranks):
                        dump_strain=0.1, checkpoint_strain=5.0, seed=4)  # no strain checkpoint
     workdir = tmp_path / "run"
     proc = cli("run", "plane-shear", "--grains", "300", "--I", "0.1", "--strain", "3", "--transient", "1",
-               "--dump-strain", "0.1", "--checkpoint-strain", "5", "--seed", "4", "--np", str(ranks),
+               "--dump-strain", "0.1", "--checkpoint-strain", "5", "--seed", "4", "--ranks", str(ranks),
                "--out", str(workdir), "--no-progress")
     thermo = workdir / "thermo.dat"
     wait_for(lambda: thermo.exists() and len(read_thermo(thermo)) > 20)
@@ -113,7 +112,7 @@ def test_sigusr1_checkpoints_stops_and_resumes(tmp_path, ranks):
     name, step = latest_checkpoint(workdir)
     assert 0 < step < scene.steps and f"step {step} of" in lines[0]
 
-    done = cli("run", "--resume", str(workdir), "--np", str(ranks), "--no-progress")
+    done = cli("run", "--resume", str(workdir), "--ranks", str(ranks), "--no-progress")
     out, err = done.communicate(timeout=120)
     assert done.returncode == 0, err
     record = json.loads((workdir / "run.json").read_text())
@@ -152,7 +151,7 @@ def _cluster_length(workdir, scene):
     from lmpgran.thermo import Estimate
 
     universe = load(workdir / "dump.lammpstrj")
-    strain = np.asarray(universe.trajectory.steps) * scene.rate * scene.timestep
+    strain = np.asarray(universe.trajectory.steps) * scene.shear_rate_value * scene.timestep
     frames = np.flatnonzero(strain >= scene.transient_strain)
     lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
     blocks = [mean_length([lengths[i] for i in chunk]) for chunk in np.array_split(np.arange(len(lengths)), 5)]
@@ -359,7 +358,7 @@ def test_dump_analysis_is_continuous_through_many_box_flips(high_inertial_number
         if previous is not None:
             # Between snapshots a grain moves with the shear plus a little: a wrong unwrap
             # would jump by about Lx (~15 d) or by the tilt.
-            affine = (ts.data["step"] - previous[1]) * scene.timestep * scene.rate * previous[0][:, 1]
+            affine = (ts.data["step"] - previous[1]) * scene.timestep * scene.shear_rate_value * previous[0][:, 1]
             step = r - previous[0]
             assert np.abs(step[:, 0] - affine).max() < 2.0 and np.abs(step[:, 1]).max() < 2.0
             flips += abs(b[0] - tilts[-1]) > a[0] / 2

@@ -13,7 +13,7 @@ TINY = Plan("tiny", (str(Path(__file__).parent / "data" / "tiny_reproduce.toml")
 
 
 def test_report_holds_every_figure_and_the_numbers_table(tmp_path):
-    report = reproduce(tmp_path / "out", plan=TINY, jobs=2, accuracy=False, progress=False)
+    report = reproduce(tmp_path / "out", plan=TINY, workers=2, accuracy=False, progress=False)
     text = report.read_text()
     images = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
     for name in ("fig1cd_profiles", "fig2_gradients", "fig2_triplets", "fig2_vorticity", "fig4a_cluster_pdf",
@@ -25,7 +25,7 @@ def test_report_holds_every_figure_and_the_numbers_table(tmp_path):
         assert quantity in text
     assert "agree" in text
     # A second call reuses every finished run.
-    again = reproduce(tmp_path / "out", plan=TINY, jobs=2, accuracy=False, progress=False)
+    again = reproduce(tmp_path / "out", plan=TINY, workers=2, accuracy=False, progress=False)
     def numbers(report_text):
         return report_text.split("## The paper")[1].split("## Model only")[0]
 

@@ -32,9 +32,11 @@ def test_timestep_is_fraction_of_smallest_pair_collision_time():
 
 def test_shear_rate_from_inertial_number():
     s = PlaneShear(inertial_number=0.01, pressure=4.0)
-    assert s.rate == pytest.approx(0.01 * 2.0)  # I sqrt(P/rho)/d
+    assert s.shear_rate_value == pytest.approx(0.01 * 2.0)  # I sqrt(P/rho)/d
     assert s.inertial_number_value == pytest.approx(0.01)
     assert PlaneShear(shear_rate=0.05).inertial_number_value == pytest.approx(0.05)
+    with pytest.deprecated_call(match="shear_rate_value"):
+        assert s.rate == s.shear_rate_value  # the old name, kept for one release
 
 
 BAD = [

@@ -136,7 +136,7 @@ def test_invalid_scenes_are_all_listed(tmp_path):
     ("[study]\nname='x'\n[sweep]\nseed=[1, 1]\n", "same state point"),
     ("[study\n", "not valid TOML"),
     ("[study]\nname='x'\n[analysis]\nsteps='steady'\n", "list of step names"),
-    ("[study]\nname='x'\n[resources]\nntasks='4'\n", "ntasks"),
+    ("[study]\nname='x'\n[resources]\nranks='4'\n", "ranks"),
     ("[study]\nname='x'\n[[case]]\nlabel='a'\nsweep={seed=[]}\n", "non-empty list"),
 ])
 def test_bad_study_files(tmp_path, body, match):
@@ -228,8 +228,8 @@ def test_states_from_files(tmp_path, monkeypatch):
         job.directory.joinpath("task.json").write_text(json.dumps(task))
     failed.directory.joinpath("task.log").write_text("line 1\nSimulationError: lost atoms\n")
 
-    monkeypatch.setattr("lmpgran.study.socket.gethostname", lambda: os.uname().nodename)
-    monkeypatch.setattr("lmpgran.study.scheduler_alive", lambda ids: {"41_3"})
+    monkeypatch.setattr("lmpgran.study.state.socket.gethostname", lambda: os.uname().nodename)
+    monkeypatch.setattr("lmpgran.study.state.scheduler_alive", lambda ids: {"41_3"})
     states = job_states(study)
     assert [states[j.key].state for j in study.jobs] == ["done", "failed", "failed", "running", "pending"]
     assert "analysis pending" in states[done.key].detail
@@ -239,7 +239,7 @@ def test_states_from_files(tmp_path, monkeypatch):
     assert last_log_lines(failed, 1) == ["==> task.log <==", "SimulationError: lost atoms"]
 
     # A batch job that has left the queue without finishing (time limit, scancel) has failed.
-    monkeypatch.setattr("lmpgran.study.scheduler_alive", lambda ids: set())
+    monkeypatch.setattr("lmpgran.study.state.scheduler_alive", lambda ids: set())
     assert job_states(study)[batch.key].state == "failed"
 
 
@@ -327,7 +327,7 @@ def test_a_running_job_is_not_started_twice(tmp_path, monkeypatch):
     # A live process on this host (pytest's parent) holds the job.
     job.directory.joinpath("task.json").write_text(json.dumps(
         {"state": "running", "host": os.uname().nodename, "pid": os.getppid()}))
-    monkeypatch.setattr("lmpgran.study.socket.gethostname", lambda: os.uname().nodename)
+    monkeypatch.setattr("lmpgran.study.state.socket.gethostname", lambda: os.uname().nodename)
     with pytest.raises(InputError, match="already running"):
         run_job(job)
 

@@ -1,17 +1,18 @@
-"""Figures of the analyses (Kharel & Rognon Figs. 2 and 4), as PNG with matplotlib Agg."""
+"""Figures of the analyses (Kharel & Rognon Figs. 2 and 4), as PNG.
+
+Importing this module leaves matplotlib's backend alone (a notebook keeps its own); without a
+display, matplotlib itself falls back to the non-interactive Agg when a figure is saved.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import EllipseCollection, PolyCollection
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
-import numpy as np  # noqa: E402
-from matplotlib.collections import EllipseCollection, PolyCollection  # noqa: E402
-
-from .clusters import SizeFit, size_pdf  # noqa: E402
-from .neighbours import Triangulation, minimum_image  # noqa: E402
+from .clusters import SizeFit, size_pdf
+from .neighbours import Triangulation, minimum_image
 
 JAMMED_COLOUR = "#08306b"  # dark blue, as in the paper
 

@@ -15,14 +15,9 @@ import pandas as pd
 from MDAnalysis.analysis.results import ResultsGroup
 
 from ..errors import InputError
+from ..geometry import area_below
 from .kinematics import velocity_gradient
 from .neighbours import TriangulatedAnalysis
-
-def area_below(height, centre, radius):
-    """Area of a disc (centre, radius) below the line y = height (vectorised)."""
-    h = np.clip(height - (centre - radius), 0.0, 2 * radius)
-    return radius**2 * np.arccos(1 - h / radius) - (radius - h) * np.sqrt(np.maximum(2 * radius * h - h**2, 0))
-
 
 def strip_areas(y, radius, height, strips, periodic):
     """Areas of each disc in the k strips it may cross, those strips' indices, and the image.

@@ -1,1 +1,36 @@
-"""CLI command groups; each module exposes ``register(subparsers)``."""
+"""CLI command groups; each module exposes ``register(subparsers)``. Shared option spellings."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+class _Deprecated(argparse.Action):
+    """An old spelling of an option: it sets the new option's value and says so in one line."""
+
+    def __init__(self, option_strings, dest, *, new: str, **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"lmpgran: note: {option_string} is deprecated and will be removed in the next release; "
+              f"use {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_option(parser, name: str, *, old: str | None = None, **kwargs) -> None:
+    """``parser.add_argument(name, ...)``, and ``old`` as its deprecated alias (kept one release)."""
+    action = parser.add_argument(name, **kwargs)
+    if old is not None:
+        parser.add_argument(old, dest=action.dest, action=_Deprecated, new=name, type=kwargs.get("type"),
+                            metavar=kwargs.get("metavar"))
+
+
+def add_ranks(parser, help: str = "MPI ranks per run (runs under mpirun)", **kwargs) -> None:
+    """``--ranks`` (MPI ranks), with ``--np`` as its deprecated alias."""
+    add_option(parser, "--ranks", old="--np", metavar="R", help=help, **{"default": "1", **kwargs})
+
+
+def add_workers(parser, help: str, **kwargs) -> None:
+    """``--workers`` (parallel worker processes), with ``--jobs`` as its deprecated alias."""
+    add_option(parser, "--workers", old="--jobs", metavar="K", help=help, **kwargs)

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..rundir import atomic, write_json
 
 ANALYSES = ("gradient", "clusters")
 SUMMARY = "analysis.json"
@@ -96,12 +97,11 @@ def _table_format(requested):
 
 def _write(frame: pd.DataFrame, out: Path, name: str, fmt: str) -> Path:
     path = out / f"{name}.{fmt}"
-    tmp = out / f".{name}.{fmt}.tmp"  # renamed when complete: never a half-written table
-    if fmt == "parquet":
-        frame.to_parquet(tmp, index=False)
-    else:
-        frame.to_csv(tmp, index=False)
-    tmp.replace(path)
+    with atomic(path) as tmp:  # never a half-written table
+        if fmt == "parquet":
+            frame.to_parquet(tmp, index=False)
+        else:
+            frame.to_csv(tmp, index=False)
     return path
 
 
@@ -175,9 +175,7 @@ def _analyze(args) -> int:
         "skipped": reader.skipped,
         "tables": [p.name for p in written],
     }
-    tmp = args.out / f".{SUMMARY}.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(args.out / SUMMARY)
+    write_json(args.out / SUMMARY, summary)
     print(f"wrote {', '.join(p.name for p in written)} and {SUMMARY} to {args.out} ({len(per_frame)} frames)")
     _skipped_error(u, f"results for the other {len(per_frame)} frames are in {args.out}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
+from . import add_ranks, add_workers
 
 
 def register(subparsers) -> None:
@@ -14,7 +15,7 @@ def register(subparsers) -> None:
     size.add_argument("--full", action="store_true",
                       help="the paper's sizes, from studies already run (e.g. through `lmpgran study submit`)")
     r.add_argument("--out", type=Path, required=True, help="output directory (runs, figures, report.md)")
-    r.add_argument("--jobs", default="2", metavar="K", help="local runs at once (quick)")
+    add_workers(r, default="2", help="local runs at once (quick)")
     r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=_reproduce)
@@ -25,7 +26,7 @@ def register(subparsers) -> None:
                                         "sampling and continuum grid")
     a.add_argument("--out", type=Path, required=True)
     a.add_argument("--full", action="store_true", help="larger systems and longer runs")
-    a.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks per run")
+    add_ranks(a)
     a.set_defaults(func=_accuracy)
 
 
@@ -43,7 +44,7 @@ def _reproduce(args) -> int:
     from ..reproduce import FULL, QUICK, reproduce
 
     plan = FULL if args.full else QUICK
-    report = reproduce(args.out, plan=plan, jobs=_count("jobs", args.jobs), run=not args.full,
+    report = reproduce(args.out, plan=plan, workers=_count("workers", args.workers), run=not args.full,
                        accuracy=not args.no_accuracy, progress=not args.no_progress)
     print(f"wrote {report}")
     return 0
@@ -54,7 +55,7 @@ def _accuracy(args) -> int:
     from ..reproduce import _run_cluster_length
 
     preset = accuracy.FULL if args.full else accuracy.QUICK
-    tables = accuracy.run_all(args.out, preset, ranks=_count("np", args.ranks), progress=True,
+    tables = accuracy.run_all(args.out, preset, ranks=_count("ranks", args.ranks), progress=True,
                               cluster_lengths=_run_cluster_length)
     for name, table in tables.items():
         print(f"\n== {name} ==\n{table.to_string(index=False)}")

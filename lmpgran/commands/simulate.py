@@ -5,16 +5,17 @@ its scaled-down variant; see ``lmpgran presets``), or a scene TOML file of any `
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import time
 from pathlib import Path
 
 from ..decks import render_deck
-from ..engine import CHECKPOINT_SECONDS, SCENE_FILE, resume, run
+from ..engine import CHECKPOINT_SECONDS, resume, run
+from ..identity import scene_key
 from ..errors import InputError
 from ..presets import PRESETS, preset
+from ..rundir import SCENE_FILE
+from . import add_ranks
 from ..scenes import Material, PlaneShear, Scene, load_scene
 
 # CLI flag -> (scene field, type). Material flags go into the Material.
@@ -87,7 +88,7 @@ def default_run_directory(scene: Scene) -> Path:
 
     The state point is I and N for plane shear, H for the wall flows.
     """
-    digest = hashlib.sha256(json.dumps(scene.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
+    digest = scene_key(scene, length=8)
     if isinstance(scene, PlaneShear):
         return Path("runs") / f"{scene.kind}-I{scene.inertial_number_value:g}-N{scene.grains}-{digest}"
     return Path("runs") / f"{scene.kind}-H{scene.height:g}-{digest}"
@@ -133,7 +134,7 @@ def register(subparsers) -> None:
 
 
 def _add_run_options(p) -> None:
-    p.add_argument("--np", dest="ranks", default="1", metavar="K", help="MPI ranks (runs under mpirun)")
+    add_ranks(p)
     p.add_argument("--checkpoint-seconds", default=str(CHECKPOINT_SECONDS), metavar="S",
                    help=f"also checkpoint every S seconds of wall time (default {CHECKPOINT_SECONDS:g})")
     p.add_argument("--no-progress", action="store_true")
@@ -147,9 +148,9 @@ def _checkpoint_seconds(text: str) -> float:
 
 
 def _ranks(text: str) -> int:
-    ranks = _convert("np", text, int)
+    ranks = _convert("ranks", text, int)
     if ranks < 1:
-        raise InputError(f"--np: must be an integer >= 1, got {text!r}")
+        raise InputError(f"--ranks: must be an integer >= 1, got {text!r}")
     return ranks
 
 

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from . import add_option, add_ranks, add_workers
 
 
 def register(subparsers) -> None:
@@ -23,8 +24,8 @@ def register(subparsers) -> None:
 
     r = action("run", "run every unfinished job on this machine, in a process pool", _run)
     r.add_argument("--local", action="store_true", required=True, help="run here (for a cluster: study submit)")
-    r.add_argument("--jobs", type=int, metavar="K", help="jobs at once (default: cores / --np)")
-    r.add_argument("--np", dest="ranks", type=int, default=1, metavar="R", help="MPI ranks per job")
+    add_workers(r, type=int, help="jobs run at once (default: cores / --ranks)")
+    add_ranks(r, type=int, default=1, help="MPI ranks per job")
     r.add_argument("--no-progress", action="store_true")
 
     s = action("submit", "write the batch scripts and queue them (sims array -> analysis -> aggregation)",
@@ -35,13 +36,14 @@ def register(subparsers) -> None:
     s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
                                   "(default: twice the estimate of the longest job)")
     s.add_argument("--nodes", type=int)
-    s.add_argument("--ntasks", type=int, help="MPI ranks per simulation")
+    add_option(s, "--ranks", old="--ntasks", type=int, metavar="R",
+               help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
     s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
                    help="module to load in every job (repeatable)")
     s.add_argument("--lammps-cmd", metavar="CMD",
                    help="run the standalone deck with the site's LAMMPS, e.g. 'srun lmp'")
     s.add_argument("--launcher", metavar="CMD",
-                   help="run lmpgran's in-process runner under CMD (default with --ntasks > 1: 'srun --mpi=pmi2')")
+                   help="run lmpgran's in-process runner under CMD (default with --ranks > 1: 'srun --mpi=pmi2')")
     s.add_argument("--python", default=sys.executable, help="python with lmpgran, as seen on the nodes")
     s.add_argument("--max-parallel", type=int, metavar="N", help="array tasks running at once")
     s.add_argument("--rate", type=float, help="atom-steps/s per core for the time estimate")
@@ -62,7 +64,7 @@ def register(subparsers) -> None:
     t.add_argument("index", help="the job's index in the study (or its hash)")
     t.add_argument("--lammps-cmd", metavar="CMD")
     t.add_argument("--launcher", metavar="CMD")
-    t.add_argument("--np", dest="ranks", type=int, default=1)
+    add_ranks(t, type=int, default=1, help="MPI ranks")
 
 
 def _open(args):
@@ -75,7 +77,7 @@ def _run(args) -> int:
     from ..study import run_local
 
     study = _open(args)
-    failed = run_local(study, workers=args.jobs, ranks=args.ranks, progress=not args.no_progress)
+    failed = run_local(study, workers=args.workers, ranks=args.ranks, progress=not args.no_progress)
     print(f"{study.name}: {len(study.jobs) - len(failed)} of {len(study.jobs)} jobs done; "
           f"tables in {study.root / 'results'}")
     for label, error in failed.items():
@@ -84,13 +86,13 @@ def _run(args) -> int:
 
 
 def _submit(args) -> int:
-    from ..hpc import BatchOptions, new_submission_dir, render, submit
+    from ..study.schedulers import BatchOptions, new_submission_dir, render, submit
     from ..study import ATOM_STEPS_PER_CORE_SECOND
 
     study = _open(args)
     options = BatchOptions(
         scheduler=args.scheduler, partition=args.partition, account=args.account, time=args.time,
-        nodes=args.nodes, ntasks=args.ntasks, modules=args.modules, lammps_cmd=args.lammps_cmd,
+        nodes=args.nodes, ranks=args.ranks, modules=args.modules, lammps_cmd=args.lammps_cmd,
         launcher=args.launcher, python=args.python, max_parallel=args.max_parallel,
         rate=args.rate or ATOM_STEPS_PER_CORE_SECOND,
     )
@@ -107,7 +109,7 @@ def _submit(args) -> int:
 
 
 def _status(args) -> int:
-    from ..hpc import batch_job_states, latest_submission, queued_jobs
+    from ..study.schedulers import batch_job_states, latest_submission, queued_jobs
     from ..study import job_states, last_log_lines
 
     study = _open(args)
@@ -173,7 +175,7 @@ def _estimate(args) -> int:
         cols.append("measured_core_hours")
     print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     total = table["core_hours"].sum()
-    ranks = study.resources.get("ntasks", 1)
+    ranks = study.resources.get("ranks", 1)
     print(f"total {total:.4g} core-hours; {total / args.cores:.4g} h wall on {args.cores} core(s) "
           f"(ideal scaling; excludes packing preparation)")
     print(f"longest job {table['core_hours'].max():.4g} core-hours: {table['core_hours'].max() / ranks:.4g} h "

@@ -6,13 +6,10 @@ return the matplotlib Figure and write a PNG when given a path.
 """
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .compare import Comparison  # noqa: E402
+from .compare import Comparison
 
 MARKERS = ("s", "o", "^", "v", "D", "<", ">", "p")
 LINESTYLES = {"local": ":", "cooperative": "--", "cluster": "-"}

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shlex
 import subprocess
@@ -25,10 +26,11 @@ from pathlib import Path
 
 import jinja2
 
-from . import __version__
-from .errors import InputError
-from .study import (ATOM_STEPS_PER_CORE_SECOND, MANIFEST, Study, job_cost, run_complete, scheduler_alive,
-                    write_manifest)
+from .. import __version__
+from ..errors import InputError
+from ..rundir import write_json
+from .cost import ATOM_STEPS_PER_CORE_SECOND, job_cost
+from .points import MANIFEST, Study, write_manifest
 
 SCHEDULERS = {
     "slurm": {"array": "slurm_array.sh.j2", "step": "slurm_step.sh.j2", "submit": "slurm_submit.sh.j2",
@@ -113,7 +115,7 @@ class BatchOptions:
     account: str | None = None
     time: str | None = None  # per simulation task; None: from the cost estimate
     nodes: int | None = None
-    ntasks: int | None = None
+    ranks: int | None = None  # MPI ranks per simulation (Slurm's --ntasks)
     modules: list[str] = field(default_factory=list)
     lammps_cmd: str | None = None  # the site's LAMMPS, e.g. "srun lmp"
     launcher: str | None = None  # lmpgran's runner on several ranks, e.g. "srun"
@@ -157,7 +159,7 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
     root = Path(_checked("root", str(study.root.resolve()), "path"))
     name = _checked("name", study.name)  # the job names' stem
     resources = study.resources
-    ntasks = _positive_int("ntasks", resources.get("ntasks", 1) if options.ntasks is None else options.ntasks)
+    ranks = _positive_int("ranks", resources.get("ranks", 1) if options.ranks is None else options.ranks)
     nodes = None if options.nodes is None else _positive_int("nodes", options.nodes)
     if options.lammps_cmd is not None:
         _command("lammps-cmd", options.lammps_cmd)
@@ -166,18 +168,18 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
     if options.lammps_cmd and options.launcher:
         raise InputError("--lammps-cmd, --launcher: give one of them, not both")
     # The mpich of the lammps wheel needs PMI-2 from srun; plain srun starts N serial copies.
-    launcher = options.launcher or ("srun --mpi=pmi2" if ntasks > 1 and not options.lammps_cmd and
+    launcher = options.launcher or ("srun --mpi=pmi2" if ranks > 1 and not options.lammps_cmd and
                                     options.scheduler == "slurm" else None)
-    if ntasks > 1 and not (options.lammps_cmd or launcher):
-        raise InputError(f"--ntasks: {ntasks} ranks per job need --lammps-cmd or --launcher (e.g. 'mpirun'); "
+    if ranks > 1 and not (options.lammps_cmd or launcher):
+        raise InputError(f"--ranks: {ranks} ranks per job need --lammps-cmd or --launcher (e.g. 'mpirun'); "
                          "only slurm has a default launcher")
-    todo = [i for i, job in enumerate(study.jobs) if not run_complete(job)]
+    todo = [i for i, job in enumerate(study.jobs) if not job.rundir.is_complete()]
     requested = options.time or resources.get("time")
     if requested is not None:
         seconds = parse_time(requested)
     else:
         longest = max((job_cost(study.jobs[i], options.rate)["core_hours"] for i in todo), default=0.0)
-        seconds = max(MIN_TASK_SECONDS, math.ceil(TIME_SAFETY * longest * 3600 / ntasks / 60) * 60)
+        seconds = max(MIN_TASK_SECONDS, math.ceil(TIME_SAFETY * longest * 3600 / ranks / 60) * 60)
     array = _array_spec(todo)
     if todo and options.max_parallel is not None:
         array += f"%{_positive_int('max-parallel', options.max_parallel)}"
@@ -189,7 +191,7 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
     context = dict(
         version=__version__, study=name, manifest=str(submission / MANIFEST),
         submission=str(submission), root=str(root), logs=str(submission / "logs"),
-        tasks=len(todo), total=len(study.jobs), array=array, nodes=nodes, ntasks=ntasks,
+        tasks=len(todo), total=len(study.jobs), array=array, nodes=nodes, ntasks=ranks,
         time=_slurm_time(seconds), walltime=_pbs_time(seconds),
         step_time=_slurm_time(STEP_SECONDS), step_walltime=_pbs_time(STEP_SECONDS),
         partition=None if options.partition is None else _checked("partition", options.partition),
@@ -248,9 +250,28 @@ def submit(study: Study, options: BatchOptions) -> dict:
     sim, analysis, aggregation = match.groups()
     record = {"scheduler": "slurm", "submitted": time.time(), "submission": str(submission),
               "simulations": None if sim == "none" else sim, "analysis": analysis, "aggregation": aggregation,
-              "jobs": len(study.jobs), "tasks": sum(not run_complete(j) for j in study.jobs)}
-    (submission / SUBMISSION_RECORD).write_text(json.dumps(record, indent=2))
+              "jobs": len(study.jobs), "tasks": sum(not j.rundir.is_complete() for j in study.jobs)}
+    write_json(submission / SUBMISSION_RECORD, record)
     return record
+
+
+def scheduler_alive(ids: set[str]) -> set[str] | None:
+    """Which of these Slurm job ids (``123`` or ``123_4``) are queued or running; None if unknown."""
+    if not ids:
+        return set()
+    try:
+        out = subprocess.run(["squeue", "-h", "-r", "-o", "%i"], capture_output=True, text=True,
+                             timeout=30, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {line.strip() for line in out.splitlines()} & ids
+
+
+def current_batch_job() -> str | None:
+    """The batch job (array task) this process runs in, from Slurm's or PBS's environment."""
+    if os.environ.get("SLURM_ARRAY_JOB_ID"):
+        return f"{os.environ['SLURM_ARRAY_JOB_ID']}_{os.environ['SLURM_ARRAY_TASK_ID']}"
+    return os.environ.get("SLURM_JOB_ID") or os.environ.get("PBS_JOBID")
 
 
 def latest_submission(study: Study) -> dict | None:

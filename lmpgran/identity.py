@@ -1,0 +1,35 @@
+"""The one identity of lmpgran: a short hash of a canonical mapping (a scene, a start).
+
+Numbers are canonicalised first (every int and float as a float; bools stay bools), and keys
+are sorted, so PlaneShear(pressure=1) and PlaneShear(pressure=1.0) get one packing key, one
+default run directory and one study job. Packings (lmpgran.packing), wall starts
+(lmpgran.walls), run directories (lmpgran.commands.simulate) and study jobs (lmpgran.study)
+all hash through :func:`key`.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import numbers
+
+
+def canonical(value):
+    """``value`` with every number as a float and every sequence as a list."""
+    if isinstance(value, dict):
+        return {str(k): canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [canonical(v) for v in value]
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def key(data: dict, length: int = 16) -> str:
+    """A hex hash of a mapping, the same for every spelling of its numbers."""
+    text = json.dumps(canonical(data), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:length]
+
+
+def scene_key(scene, length: int = 16) -> str:
+    """The identity of a scene: a hash of everything that defines it (its ``to_dict``)."""
+    return key(scene.to_dict(), length)

@@ -1,0 +1,201 @@
+"""The run directory: one handle that owns every file name of a run and how each is written.
+
+A run directory holds everything about one run::
+
+    scene.json        the scene (what was asked) and the key of its start configuration
+    deck.lmp          the standalone deck (``lmp -in deck.lmp`` runs it unchanged)
+    packing.data      the start configuration: a prepared packing (plane shear) or the walls
+                      and a loose start between them (wall scenes)
+    thermo.dat        per thermo interval: streaming-free stresses, mu, phi (plane shear);
+                      wall gap, mean velocity, wall forces (wall scenes)
+    profiles.dat      in-situ strip blocks, when the scene asks for them, and
+    profiles.parquet  their average over the steady window
+    dump.lammpstrj    snapshots, when the scene asks for them
+    checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
+                      pending name, checked healthy, then renamed over the older one)
+    log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
+    .execute.json     written when the execution reaches the last step
+    .outcome.json     the error an MPI rank stopped with, for the process that launched it
+    run.json          provenance and steady results, written last: a run is complete iff it
+                      exists with status "complete"
+
+Beside these, a study's job directory holds ``task.json`` (who runs it), ``task.log`` and
+``analysis/<step>.json``. Every file that must never be seen half-written goes through
+:func:`atomic`, the one write-to-temporary, fsync, rename, fsync-directory of lmpgran.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from pathlib import Path
+
+from .errors import InputError
+from .scenes import Scene, scene_from_dict
+
+SCENE_FILE = "scene.json"
+DECK_NAME = "deck.lmp"
+RESUME_DECK = "deck.resume.lmp"
+PACKING_DATA = "packing.data"
+THERMO_FILE = "thermo.dat"
+STRIPS_FILE = "profiles.dat"
+PROFILES_FILE = "profiles.parquet"
+DUMP_FILE = "dump.lammpstrj"
+#: The two checkpoint files a run alternates between.
+CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
+#: A checkpoint being written, before its health check (``*`` is its step).
+PENDING_CHECKPOINT = ".pending.*.restart"
+LOG_FILE = "log.lammps"
+RESUME_LOG = "log.resume.lammps"
+#: Written by an execution that reached the last step (so only run.json is left to write).
+EXECUTION_RECORD = ".execute.json"
+#: How an MPI worker's error reaches the process that launched it.
+OUTCOME_FILE = ".outcome.json"
+RUN_RECORD = "run.json"
+#: A study job's runner state and log, and its analysis results.
+TASK_STATE = "task.json"
+TASK_LOG = "task.log"
+ANALYSIS_DIR = "analysis"
+
+
+@contextlib.contextmanager
+def atomic(path: str | Path):
+    """Yield a temporary path beside ``path``; once the block has written it, make it durable
+    (fsync) and rename it over ``path`` (then fsync the directory), so that a kill or power
+    loss leaves either the old file or the whole new one, never a part."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Replace ``path`` by ``text`` atomically (see :func:`atomic`)."""
+    with atomic(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_json(path: str | Path, data: dict) -> None:
+    """Replace ``path`` by ``data`` as JSON, atomically."""
+    write_text(path, json.dumps(data, indent=2, default=str))
+
+
+def read_json(path: str | Path) -> dict | None:
+    """A JSON file's mapping, or None if it is absent or unreadable."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def recorded_scene(data: dict, where: str) -> Scene:
+    """A scene as lmpgran recorded it (in scene.json or run.json), private fields included."""
+    data = dict(data)
+    data.pop("packing_key", None)
+    return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
+
+
+def read_scene(workdir: str | Path) -> Scene:
+    """The scene of a run directory, from its scene.json."""
+    return RunDir(workdir).scene()
+
+
+class RunDir:
+    """A handle on one run directory: where each file is, and the records in it."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    def __truediv__(self, name: str) -> Path:
+        return self.path / name
+
+    # Files, by what they hold.
+    scene_file = property(lambda self: self.path / SCENE_FILE)
+    deck = property(lambda self: self.path / DECK_NAME)
+    resume_deck = property(lambda self: self.path / RESUME_DECK)
+    packing = property(lambda self: self.path / PACKING_DATA)
+    thermo = property(lambda self: self.path / THERMO_FILE)
+    strips = property(lambda self: self.path / STRIPS_FILE)
+    profiles = property(lambda self: self.path / PROFILES_FILE)
+    dump = property(lambda self: self.path / DUMP_FILE)
+    execution_file = property(lambda self: self.path / EXECUTION_RECORD)
+    outcome_file = property(lambda self: self.path / OUTCOME_FILE)
+    record_file = property(lambda self: self.path / RUN_RECORD)
+    task_file = property(lambda self: self.path / TASK_STATE)
+    task_log = property(lambda self: self.path / TASK_LOG)
+    analysis_dir = property(lambda self: self.path / ANALYSIS_DIR)
+
+    def checkpoints(self) -> list[Path]:
+        """The checkpoint files that exist (none of them checked)."""
+        return [self.path / name for name in CHECKPOINTS if (self.path / name).exists()]
+
+    def lammps_logs(self) -> list[Path]:
+        """The LAMMPS logs of the run and its resumes, oldest first."""
+        return sorted(self.path.glob("log*.lammps"), key=lambda p: p.stat().st_mtime)
+
+    # Records.
+    def is_complete(self) -> bool:
+        record = read_json(self.record_file)
+        return bool(record) and record.get("status") == "complete"
+
+    def holds_run(self) -> bool:
+        return self.record_file.exists()
+
+    def record(self) -> dict | None:
+        return read_json(self.record_file)
+
+    def write_record(self, record: dict) -> None:
+        write_json(self.record_file, record)
+
+    def scene_data(self) -> dict | None:
+        """scene.json as written (the scene and its ``packing_key``), or None."""
+        return read_json(self.scene_file)
+
+    def scene(self) -> Scene:
+        """The scene this directory runs; an InputError if it is not a run directory."""
+        data = self.scene_data()
+        if data is None:
+            raise InputError(f"workdir: {self.path} has no readable {SCENE_FILE}; "
+                             "it is not an lmpgran run directory")
+        return recorded_scene(data, str(self.scene_file))
+
+    def write_scene(self, data: dict) -> None:
+        write_json(self.scene_file, data)
+
+    def execution(self) -> dict | None:
+        """What an execution that reached the last step recorded, or None."""
+        return read_json(self.execution_file)
+
+    def write_execution(self, record: dict) -> None:
+        write_json(self.execution_file, record)
+
+    def clear_execution(self) -> None:
+        self.execution_file.unlink(missing_ok=True)
+
+    def task(self) -> dict | None:
+        return read_json(self.task_file)
+
+    def write_task(self, state: dict) -> None:
+        write_json(self.task_file, state)
+
+    def clear_task(self) -> None:
+        self.task_file.unlink(missing_ok=True)
+
+    def analysis_file(self, step: str) -> Path:
+        return self.analysis_dir / f"{step}.json"

@@ -1,0 +1,287 @@
+"""Study files: a TOML file expanded into state points (jobs), and the frozen manifest of them.
+
+A study file has these tables (every other key is an error naming the key and the file)::
+
+    [study]     name = "...", description = "..."
+    [scene]     the parameters every job shares (``kind`` picks the scene, as in a scene file)
+    [sweep]     parameter = [values, ...]: one job per combination (dotted keys reach
+                into sub-tables, e.g. ``"material.friction" = [0.1, 0.5]``)
+    [[case]]    explicit jobs, each overriding [scene] (``label`` names it); the sweep, if any,
+                is applied to every case, and a case's own ``sweep`` table to it alone
+    [analysis]  steps = ["steady", ...]: what to compute per job once its run is complete
+    [resources] ranks, time: per-job defaults for batch submission (``ntasks``: the
+                deprecated name of ``ranks``)
+
+A job's table may name a Table 1 ``preset`` (``preset_quick = true``: its scaled-down variant):
+the preset's parameters are the base that the job's other keys override.
+
+Each job is one state point (a scheduler's job is a "batch job" in lmpgran). Its directory
+is ``<root>/jobs/<key>``, the scene's identity (lmpgran.identity), so a job is found again
+however the study file is reorganised.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..errors import InputError
+from ..identity import scene_key
+from ..rundir import RunDir, read_json, write_json
+from ..scenes import read_toml, scene_from_dict
+
+STUDY_KEYS = {
+    "study": {"name", "description"},
+    "scene": None,  # checked by the scene class
+    "sweep": None,  # checked by the scene class, after expansion
+    "case": None,  # each case: scene keys, plus label and sweep
+    "analysis": {"steps"},
+    "resources": {"ranks", "ntasks", "time"},
+}
+MANIFEST = "jobs.json"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+#: Analysis steps by name: "module:function", imported when used so that the analysis code
+#: (downstream of the engine) is loaded only by the jobs that need it. A step is called as
+#: ``function(job)`` once the job's run is complete, and returns a flat mapping of results:
+#: a number, or {"mean": x, "error": dx}. Each result becomes a column of the collected tables.
+ANALYSIS_STEPS: dict[str, str] = {
+    "steady": "lmpgran.study.steps:steady_values",
+    "clusters": "lmpgran.study.steps:cluster_length",
+    "models": "lmpgran.study.steps:model_errors",
+}
+DEFAULT_STEPS = ("steady",)
+
+
+
+@dataclass(frozen=True)
+class Job:
+    """One state point of a study: a scene, where it runs, and what to compute from it."""
+
+    label: str
+    scene: Any
+    root: Path
+    steps: tuple[str, ...] = DEFAULT_STEPS
+
+    @property
+    def key(self) -> str:
+        return scene_key(self.scene)
+
+    @property
+    def directory(self) -> Path:
+        return self.root / "jobs" / self.key
+
+    @property
+    def rundir(self) -> RunDir:
+        return RunDir(self.directory)
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "label": self.label, "scene": self.scene.to_dict(),
+                "steps": list(self.steps)}
+
+
+@dataclass(frozen=True)
+class Study:
+    """An expanded study: its name, the file it came from, its jobs, and batch defaults."""
+
+    name: str
+    source: Path
+    root: Path
+    jobs: list[Job]
+    description: str = ""
+    resources: dict = field(default_factory=dict)
+
+    def job(self, key_or_index: str | int) -> Job:
+        if isinstance(key_or_index, int) or str(key_or_index).isdigit():
+            index = int(key_or_index)
+            if not 0 <= index < len(self.jobs):
+                raise InputError(f"job index: {index} is outside 0..{len(self.jobs) - 1} of {self.source}")
+            return self.jobs[index]
+        for job in self.jobs:
+            if job.key == key_or_index:
+                return job
+        raise InputError(f"job: no job {key_or_index!r} in {self.source}")
+
+
+def state_point_hash(scene) -> str:
+    """Deprecated name of :func:`lmpgran.identity.scene_key`, the key of a study job."""
+    return scene_key(scene)
+
+
+def _table(table: Any, where: str) -> dict:
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: expected a table")
+    return table
+
+
+def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
+    unknown = sorted(set(_table(table, where)) - allowed)
+    if unknown:
+        raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
+    return table
+
+
+def flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _merged(base: dict, overrides: dict[str, Any]) -> dict:
+    """``base`` with dotted-path ``overrides`` set into copies of its sub-tables."""
+    out = json.loads(json.dumps(base))
+    for path, value in overrides.items():
+        *parents, last = path.split(".")
+        node = out
+        for name in parents:
+            node = node.setdefault(name, {})
+            if not isinstance(node, dict):
+                raise InputError(f"{path}: {name!r} is not a table")
+        node[last] = value
+    return out
+
+
+def _scene(data: dict, where: str):
+    """A job's scene. ``preset`` names a Table 1 preset (``preset_quick``: its scaled-down
+    variant) whose parameters every other key of the job overrides."""
+    data = dict(data)
+    name, quick = data.pop("preset", None), data.pop("preset_quick", False)
+    if name is not None:
+        from ..presets import preset
+
+        if not isinstance(quick, bool):
+            raise InputError(f"{where}: preset_quick must be true or false, got {quick!r}")
+        data = _merged(preset(name, quick=quick).to_dict(), flatten(data))
+    return scene_from_dict(data, where=where)
+
+
+def _sweep(table: Any, where: str) -> dict[str, list]:
+    """A sweep table as dotted parameter paths, each with a non-empty list of values."""
+    sweep = flatten(_table(table, where))
+    for key, values in sweep.items():
+        if not isinstance(values, list) or not values:
+            raise InputError(f"{where} {key}: expected a non-empty list of values")
+    return sweep
+
+
+def _label(values: dict[str, Any]) -> str:
+    return ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
+
+
+def _resources(table: dict, where: str) -> dict:
+    """The [resources] table with ``ranks`` checked (``ntasks``, its old name, still read)."""
+    table = dict(table)
+    if "ntasks" in table:
+        if "ranks" in table:
+            raise InputError(f"{where}: ranks, ntasks: give ranks only (ntasks is its deprecated name)")
+        warnings.warn(f"{where}: ntasks is deprecated; call it ranks", DeprecationWarning, stacklevel=3)
+        table["ranks"] = table.pop("ntasks")
+    ranks = table.get("ranks", 1)
+    if isinstance(ranks, bool) or not isinstance(ranks, int) or ranks < 1:
+        raise InputError(f"{where} ranks: must be an integer >= 1, got {ranks!r}")
+    return table
+
+
+def load_study(path: str | Path, root: str | Path | None = None) -> Study:
+    """Read a study file and expand it into validated jobs.
+
+    Every job's scene is built here, so a study with bad scenes fails before anything runs or
+    is submitted, with one line per bad job. ``root`` defaults to ``studies/<name>``.
+    """
+    path = Path(path)
+    data = read_toml(path, "study file")
+    _check_keys(data, set(STUDY_KEYS), str(path))
+    for table, allowed in STUDY_KEYS.items():
+        if allowed is not None and table in data:
+            _check_keys(data[table], allowed, f"{path} [{table}]")
+    meta = data.get("study", {})
+    name = meta.get("name")
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise InputError(f"{path} [study] name: required, 1-64 letters, digits and '_.-', got {name!r}")
+    steps = data.get("analysis", {}).get("steps", list(DEFAULT_STEPS))
+    if not isinstance(steps, list) or not all(isinstance(step, str) for step in steps):
+        raise InputError(f"{path} [analysis] steps: expected a list of step names, got {steps!r}")
+    unknown = [step for step in steps if step not in ANALYSIS_STEPS]
+    if unknown:
+        raise InputError(f"{path} [analysis] steps: unknown step {unknown[0]!r}; "
+                         f"available: {', '.join(ANALYSIS_STEPS)}")
+    resources = _resources(data.get("resources", {}), f"{path} [resources]")
+
+    base = _table(data.get("scene", {}), f"{path} [scene]")
+    sweep = _sweep(data.get("sweep", {}), f"{path} [sweep]")
+    cases = data.get("case", [{}])
+    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
+        raise InputError(f"{path} [[case]]: expected an array of tables")
+
+    root = Path(root) if root is not None else Path("studies") / name
+    jobs, errors, seen = [], [], {}
+    for c, case in enumerate(cases):
+        case = dict(case)
+        case_label = case.pop("label", None)
+        # A case's own sweep adds to (or overrides) the study's, for that case only.
+        case_sweep = {**sweep, **_sweep(case.pop("sweep", {}), f"{path} [[case]] {c + 1} sweep")}
+        for combo in itertools.product(*case_sweep.values()):
+            point = dict(zip(case_sweep, combo))
+            label = ",".join(x for x in (case_label, _label(point)) if x) or _label(flatten(case)) or name
+            where = f"{path} [[case]] {c + 1}" if "case" in data else f"{path} [scene]"
+            try:
+                scene = _scene(_merged(base, {**flatten(case), **point}),
+                               where=f"{where}{f' ({_label(point)})' if point else ''}")
+            except InputError as exc:
+                errors.append(f"  job {len(jobs) + len(errors)} ({label}): {exc}")
+                continue
+            job = Job(label=label, scene=scene, root=root, steps=tuple(steps))
+            if job.key in seen:
+                raise InputError(f"{path}: jobs {seen[job.key]!r} and {label!r} are the same state point")
+            seen[job.key] = label
+            jobs.append(job)
+    if errors:
+        raise InputError(f"{path}: {len(errors)} invalid job(s), nothing was run or submitted:\n"
+                         + "\n".join(errors))
+    return Study(name=name, source=path, root=root, jobs=jobs, description=meta.get("description", ""),
+                 resources=resources)
+
+
+def write_manifest(study: Study, path: Path) -> Path:
+    """Freeze the expanded study as JSON, for batch jobs that must not depend on later edits."""
+    data = {"study": study.name, "description": study.description, "source": str(study.source),
+            "root": str(study.root.resolve()), "resources": study.resources,
+            "lmpgran_version": __version__, "jobs": [job.to_dict() for job in study.jobs]}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(path, data)
+    return path
+
+
+def load_manifest(path: str | Path) -> Study:
+    path = Path(path)
+    data = read_json(path)
+    if data is None:
+        raise InputError(f"manifest: cannot read {path}")
+    root = Path(data["root"])
+    jobs = [Job(label=j["label"], scene=scene_from_dict(j["scene"], where=f"{path} job {j['label']}"),
+                root=root, steps=tuple(j["steps"])) for j in data["jobs"]]
+    for job, entry in zip(jobs, data["jobs"]):
+        if job.key != entry["key"]:
+            raise InputError(f"manifest: {path} job {entry['label']!r} hashes to {job.key}, not "
+                             f"{entry['key']}; it was written by another lmpgran version")
+    return Study(name=data["study"], source=path, root=root, jobs=jobs,
+                 description=data.get("description", ""), resources=data.get("resources", {}))
+
+
+def open_study(path: str | Path, root: str | Path | None = None) -> Study:
+    """A study from its TOML file, or from a manifest (``jobs.json``) written at submission."""
+    path = Path(path)
+    if path.suffix == ".json":
+        if root is not None:
+            raise InputError("--root: a manifest already names its root")
+        return load_manifest(path)
+    return load_study(path, root)

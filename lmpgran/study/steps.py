@@ -1,0 +1,74 @@
+"""The analysis steps a study can run on each finished job (named in ANALYSIS_STEPS).
+
+A step is called as ``function(job)`` once the job's run is complete, and returns a flat
+mapping of results: a number, or {"mean": x, "error": dx}.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from typing import Callable
+
+from ..errors import InputError
+from .points import ANALYSIS_STEPS, Job
+
+
+def step_function(name: str) -> Callable[[Job], dict]:
+    module, _, attr = ANALYSIS_STEPS[name].partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def steady_values(job: Job) -> dict:
+    """The run's steady-state block averages (mu, phi, I, Pxx, Pyy for plane shear)."""
+    return dict((job.rundir.record() or {}).get("steady", {}))
+
+
+def cluster_length(job: Job) -> dict:
+    """<l> of the jammed clusters over the steady snapshots, with a block-average error bar.
+
+    Plane shear only: the paper measures cluster sizes there (the wall flows' l comes from the
+    models), so other scenes give no columns.
+    """
+    import numpy as np
+
+    from ..analysis.clusters import JammedClusters, mean_length
+    from ..io import load
+
+    scene = job.scene
+    if scene.kind != "plane-shear":
+        return {}
+    if scene.dump_every is None:
+        raise InputError(f"job {job.label!r}: the clusters step needs snapshots; set dump_strain")
+    universe = load(job.rundir.dump)
+    strain = np.asarray(universe.trajectory.steps) * scene.shear_rate_value * scene.timestep
+    frames = np.flatnonzero(strain >= scene.transient_strain)
+    if len(frames) < 2:
+        raise InputError(f"job {job.label!r}: fewer than 2 snapshots after the transient strain")
+    lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
+    # Five blocks of consecutive snapshots, each longer than a cluster's lifetime.
+    chunks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
+    blocks = [mean_length([lengths[i] for i in chunk]) for chunk in chunks]
+    return {"ell": {"mean": mean_length(lengths),
+                    "error": float(np.std(blocks, ddof=1) / math.sqrt(len(blocks)))}}
+
+
+def model_errors(job: Job) -> dict:
+    """The local, cooperative and cluster models against the job's measured strip profiles:
+    each model's relative L2 error in I(y), and the mean lengths <xi> and <l> (Table 1, Fig. 8).
+
+    Wall scenes only (plane shear is homogeneous), from the profiles the run wrote.
+    """
+    from ..continuum.compare import compare
+    from ..profiles import read_profiles
+
+    if job.scene.kind == "plane-shear":
+        return {}
+    profile = read_profiles(job.directory)
+    if profile is None:
+        raise InputError(f"job {job.label!r}: the models step needs strip profiles; set profile_time")
+    result = compare(profile)
+    out = {f"{model}_rel_l2": float(row.rel_l2) for model, row in result.errors.iterrows()}
+    out.update(xi_mean=float(result.mean_xi), ell_mean=float(result.mean_ell))
+    return out
+
+
