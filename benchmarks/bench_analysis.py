@@ -38,6 +38,7 @@ from lmpgran.analysis import (
     velocity_gradient,
 )
 from lmpgran.analysis.neighbours import frame_data
+from lmpgran.rundir import DUMP_FILE
 
 GRAINS_X, GRAINS_Y = 100, 100  # 10 000 grains
 
@@ -92,7 +93,7 @@ def main() -> None:
     parser.add_argument("--shear-rate", type=float, default=0.01)
     args = parser.parse_args()
     tmp = tempfile.TemporaryDirectory()
-    dump = args.dump or synthesise(Path(tmp.name) / "dump.lammpstrj", args.frames, args.shear_rate)
+    dump = args.dump or synthesise(Path(tmp.name) / DUMP_FILE, args.frames, args.shear_rate)
     rate = args.shear_rate
 
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")

@@ -1,8 +1,9 @@
 """lmpgran: LAMMPS granular simulations of dense 2D flows, and their analysis.
 
-Pipeline, upstream to downstream (imports flow one way)::
+Layers, upstream to downstream (imports flow one way; tests/test_layers.py checks it)::
 
-    scenes -> decks -> engine -> io -> analysis -> continuum -> report
+    geometry, errors -> scenes -> identity, rundir -> decks, packing, walls, profiles
+    -> recipes -> outputs -> engine -> io -> analysis -> continuum -> study -> reproduce -> cli
 
 Units are dimensionless: mean grain diameter d = 1, grain density rho = 1, pressure P = 1.
 """

@@ -1,4 +1,4 @@
-"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``templates/``.
+"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``lmpgran/templates/``.
 
 Every value reaches a deck through the ``lmp`` filter (finite numbers only) or as a checked
 file name, so nothing a user types can add a command to a deck.

@@ -1,8 +1,9 @@
-"""Running a scene: in-process through the ``lammps`` module, serial or under MPI.
+"""Driving LAMMPS: a scene's deck run in-process through the ``lammps`` module, serial or under MPI.
 
 The engine drives LAMMPS and does nothing else: it prepares a run directory
 (lmpgran.rundir names its files), runs the deck there and records how the execution went;
-reading the results back is lmpgran.outputs'.
+writing run.json and reading the results back is lmpgran.outputs' job (``finish``, ``result_of``
+are re-exported here, as ``run`` returns through them).
 
 The scene gives its steps, timestep and progress (``progress_per_step``, ``progress_total``);
 its recipe (lmpgran.recipes) the progress variable's name, the variable that shows a blow-up
@@ -40,13 +41,14 @@ from .lammps_env import child_environment, find_mpi_library, lammps_module, mpir
 from .outputs import RunResult, finish, result_of
 from .profiles import truncate_strips
 from .recipes import recipe_for
-from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, atomic, read_scene,
+from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, promote, read_scene,
                      write_json)
 from .scenes import Scene
 from .thermo import truncate_thermo
 
 __all__ = ["run", "resume", "execute", "prepare_run_directory", "prepare_resume", "finish", "result_of",
            "RunResult", "raise_outcome", "forwarding_stop_signal"]
+
 #: Progress updates per run (each is one chunk of the LAMMPS run).
 PROGRESS_CHUNKS = 100
 #: Longest a chunk should run, in wall seconds: a stop signal waits for the end of a chunk.
@@ -226,8 +228,7 @@ class _Checkpoints:
         """Promote the pending checkpoint of ``step`` (rank 0 wrote it) to the older slot."""
         target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
         if self.rank0:
-            with atomic(self.workdir / target) as tmp:
-                os.replace(self.workdir / self.pending(step), tmp)
+            promote(self.workdir / self.pending(step), self.workdir / target)
         self.latest = target
 
 

@@ -21,7 +21,8 @@ A run directory holds everything about one run::
 
 Beside these, a study's job directory holds ``task.json`` (who runs it), ``task.log`` and
 ``analysis/<step>.json``. Every file that must never be seen half-written goes through
-:func:`atomic`, the one write-to-temporary, fsync, rename, fsync-directory of lmpgran.
+:func:`atomic` (with :func:`promote`), the one write-to-temporary, fsync, rename,
+fsync-directory of lmpgran.
 """
 from __future__ import annotations
 
@@ -58,28 +59,34 @@ TASK_LOG = "task.log"
 ANALYSIS_DIR = "analysis"
 
 
-@contextlib.contextmanager
-def atomic(path: str | Path):
-    """Yield a temporary path beside ``path``; once the block has written it, make it durable
-    (fsync) and rename it over ``path`` (then fsync the directory), so that a kill or power
-    loss leaves either the old file or the whole new one, never a part."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    fd = os.open(path.parent, os.O_RDONLY)
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def promote(written: str | Path, path: str | Path) -> None:
+    """Make the complete file ``written`` durable and rename it over ``path`` (same directory),
+    then make the rename durable: a kill or power loss leaves the old file or the new one."""
+    written, path = Path(written), Path(path)
+    _fsync(written)
+    os.replace(written, path)
+    _fsync(path.parent)
+
+
+@contextlib.contextmanager
+def atomic(path: str | Path):
+    """Yield a temporary path beside ``path``; once the block has written it, :func:`promote`
+    it over ``path``, so that nobody ever sees a part of the new file."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        promote(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def write_text(path: str | Path, text: str) -> None:

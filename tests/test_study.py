@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from lmpgran.errors import InputError
+from lmpgran.identity import scene_key as state_point_hash
 from lmpgran.scenes import PlaneShear
 from lmpgran.study import (
     Job,
@@ -21,7 +22,6 @@ from lmpgran.study import (
     open_study,
     run_job,
     run_local,
-    state_point_hash,
     write_manifest,
 )
 

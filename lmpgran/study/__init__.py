@@ -19,7 +19,7 @@ from .collect import RESULTS_DIR, analysis_results, analyze, analyze_job, collec
 from .cost import ATOM_STEPS_PER_CORE_SECOND, estimate, job_cost
 from .local import run_local
 from .points import (ANALYSIS_STEPS, DEFAULT_STEPS, MANIFEST, Job, Study, load_manifest, load_study,
-                     open_study, state_point_hash, write_manifest)
+                     open_study, write_manifest)
 from .running import run_job
 from .schedulers import scheduler_alive
 from .state import JobState, analysis_complete, job_states, last_log_lines, run_complete
@@ -29,4 +29,4 @@ __all__ = ["ANALYSIS_STEPS", "ATOM_STEPS_PER_CORE_SECOND", "DEFAULT_STEPS", "MAN
            "JobState", "Study", "analysis_complete", "analysis_results", "analyze", "analyze_job",
            "cluster_length", "collect", "estimate", "job_cost", "job_states", "last_log_lines", "load_manifest",
            "load_study", "model_errors", "open_study", "run_complete", "run_job", "run_local",
-           "scheduler_alive", "state_point_hash", "steady_values", "write_manifest"]
+           "scheduler_alive", "steady_values", "write_manifest"]

@@ -108,11 +108,6 @@ class Study:
         raise InputError(f"job: no job {key_or_index!r} in {self.source}")
 
 
-def state_point_hash(scene) -> str:
-    """Deprecated name of :func:`lmpgran.identity.scene_key`, the key of a study job."""
-    return scene_key(scene)
-
-
 def _table(table: Any, where: str) -> dict:
     if not isinstance(table, dict):
         raise InputError(f"{where}: expected a table")

@@ -1,5 +1,8 @@
-"""Batch scripts for a study: a Slurm (or PBS/Torque) job array of simulations, an analysis job
-that depends on it, and an aggregation job that depends on the analysis.
+"""Schedulers (Slurm, PBS/Torque): a study's batch scripts, their submission, and the queue state.
+
+The scripts are a job array of simulations, an analysis batch job that depends on it, and an
+aggregation batch job that depends on the analysis. Queue state comes from ``squeue`` (which
+array tasks are alive) and ``scontrol`` (each batch job's state and reason).
 
 Every value that reaches a script is either checked against a strict pattern (the values in
 ``#SBATCH``/``#PBS`` directives, which the scheduler parses itself and a shell cannot quote) or
