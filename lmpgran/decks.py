@@ -1,4 +1,4 @@
-"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``templates/``.
+"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``lmpgran/templates/``.
 
 Every value reaches a deck through the ``lmp`` filter (finite numbers only) or as a checked
 file name, so nothing a user types can add a command to a deck.
@@ -15,27 +15,14 @@ import jinja2
 
 from . import __version__
 from .errors import InputError
-from .scenes import (
-    PROFILE_BIN,
-    PROFILE_SUBSTRIPS,
-    WALL_GRAIN_DIAMETER,
-    Material,
-    PlaneShear,
-    Poiseuille,
-    Scene,
-    ShearWithGravity,
-)
+from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from .rundir import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA
+from .scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
 from .walls import wall_layout
 
-DECK_NAME = "deck.lmp"
-PACKING_DATA = "packing.data"
-#: The contact network dump (``dump local``) and its columns, in the deck's order: grain ids
-#: (named as OVITO's bond property), |x_i - x_j|, x_i - x_j, the normal force and the
-#: tangential force on i.
-CONTACT_DUMP = "contacts.lammpstrj"
+#: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
+#: bond property), |x_i - x_j|, x_i - x_j, the normal force and the tangential force on i.
 CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
-#: The two checkpoint files a run alternates between.
-CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 
 #: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
 SKIN = 0.3
@@ -116,7 +103,7 @@ def _contact_context(every: int | None) -> dict:
 
 def _plane_shear_context(scene: PlaneShear) -> dict:
     return dict(
-        rate=scene.rate,
+        rate=scene.shear_rate_value,
         dump_every=scene.dump_every,
         profile_every=scene.profile_every,
         strips=scene.strips,

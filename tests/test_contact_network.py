@@ -16,7 +16,8 @@ from lmpgran.analysis.contacts import (
     network,
     non_rattlers,
 )
-from lmpgran.decks import CONTACT_COLUMNS, CONTACT_DUMP, contact_commands, contact_dump_commands, render_deck
+from lmpgran.decks import CONTACT_COLUMNS, contact_commands, contact_dump_commands, render_deck
+from lmpgran.rundir import CONTACT_DUMP
 from lmpgran.engine import resume, run
 from lmpgran.errors import InputError
 from lmpgran.io import DumpWarning, read_local_dump
