@@ -115,3 +115,71 @@ def test_cli_solve_compare_and_fit(tmp_path, capsys, psg_profile):
     assert "mu0 = 0.2599 +- 0.0001" in capsys.readouterr().out
     assert main(["models", "compare", str(tmp_path / "missing.csv")]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+# ---- fair scoring: floor, roughness, regions, two laws ------------------------------------
+
+from lmpgran.continuum import LocalRheology, measure_noise_floor  # noqa: E402
+
+
+def test_regions_are_set_by_wall_distance_then_by_yield(psg_profile):
+    result = compare(psg_profile, walls=(0, 60), noise_floor=1e-12)
+    y, mu = psg_profile["y"].to_numpy(), psg_profile["mu"].to_numpy()
+    region = result.profile["region"].to_numpy()
+    near = (y < 2) | (y > 58)
+    assert near.sum() == 8 and np.all(region[near] == "near_wall")
+    assert np.array_equal(region[~near] == "creeping", np.abs(mu[~near]) <= 0.26)
+    row = result.errors.loc["cooperative"]
+    assert row["n_near_wall"] + row["n_flowing"] + row["n_creeping"] == row["n_layers"]
+    assert row["n_creeping"] == int((~near & (np.abs(mu) <= 0.26)).sum()) > 0
+    for reg in ("near_wall", "flowing", "creeping"):
+        assert row[f"log_rms_{reg}"] < 1e-12
+    # The local law misses the creeping layers above all: I_l = 0 there.
+    local = result.errors.loc["local"]
+    assert local["log_rms_creeping"] > 10 * local["log_rms_flowing"] > 0
+
+
+def test_strips_in_the_wall_roughness_are_never_scored(psg_profile):
+    marked = psg_profile.assign(in_roughness=psg_profile["y"] < 1.0)
+    marked.loc[marked["in_roughness"], "I"] = 1e3  # garbage where the wall grains are
+    result = compare(marked, walls=(0, 60))
+    assert result.errors.loc["cooperative", "log_rms"] < 1e-12
+    assert result.errors.loc["cooperative", "n_layers"] == compare(psg_profile).errors.loc[
+        "cooperative", "n_layers"] - 2
+    assert not result.profile.loc[result.profile["in_roughness"], "scored"].any()
+    also = psg_profile.assign(scored=psg_profile["y"] >= 1.0)
+    also.loc[~also["scored"], "I"] = 1e3
+    assert compare(also, walls=(0, 60)).errors.loc["cooperative", "log_rms"] < 1e-12
+
+
+def test_noise_floor_from_the_strips_sheared_against_the_stress():
+    """Three strips shear against the stress, with I = 1, 2 and 2 (x 1e-3): the noise sd is
+    their RMS, sqrt(3) x 1e-3, and the floor twice that."""
+    y = np.arange(10) + 0.5
+    I = np.array([5e-2, 2e-2, 1e-2, 5e-3, 1e-3, 2e-3, 2e-3, 4e-3, 6e-3, 9e-3])
+    sign = np.array([1, 1, 1, 1, -1, -1, -1, 1, 1, 1])
+    # Compressive-positive stresses: sigma_xy < 0 where the shear rate is > 0.
+    profile = pd.DataFrame(dict(y=y, mu=0.3, P=1.0, sigma_xy=-0.3, shear_rate=sign * I, I=I))
+    assert measure_noise_floor(profile) == (pytest.approx(2 * np.sqrt(3) * 1e-3), "sign")
+    result = compare(profile, models=("local",))
+    assert result.floor_source == "sign"
+    assert result.errors.loc["local", "n_layers"] == int((I > 2 * np.sqrt(3) * 1e-3).sum())
+    errs = profile.assign(I_err=np.linspace(1e-3, 3e-3, 10))
+    assert measure_noise_floor(errs) == (pytest.approx(2 * 2e-3), "I_err")
+    assert measure_noise_floor(profile.drop(columns="shear_rate")) == (1e-5, "default")
+
+
+def test_every_model_is_scored_under_each_law(psg_profile):
+    fitted = LocalRheology(0.27, 1.0)
+    both = compare(psg_profile, walls=(0, 60), laws={"paper": LocalRheology(), "fitted": fitted})
+    assert list(both.errors["law"]) == ["paper"] * 3 + ["fitted"] * 3
+    alone = compare(psg_profile, walls=(0, 60))
+    pd.testing.assert_frame_equal(both.errors[both.errors["law"] == "paper"], alone.errors)
+    single = compare(psg_profile, walls=(0, 60), law=fitted)
+    given = single.errors.drop(columns="law")
+    pd.testing.assert_frame_equal(given, both.errors[both.errors["law"] == "fitted"]
+                                  .drop(columns="law"))
+    assert set(single.errors["law"]) == {"given"}
+    assert both.results is both.by_law["paper"]
+    with pytest.raises(InputError, match="^laws"):
+        compare(psg_profile, laws={})

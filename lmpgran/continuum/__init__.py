@@ -3,13 +3,18 @@
     law = LocalRheology(mu0=0.26, b=1.1)       # or fit_local(I, mu) on plane-shear runs
     r = cluster(y, mu, P, law=law)             # also local(...), cooperative(...)
     r.I, r.shear_rate, r.length, r.info
-    table = compare(profile)                   # errors of each model against a measured profile
+    table = compare(profile, laws={"paper": law, "fitted": fit.law})   # log errors per region
+    fit = fit_nonlocal(profiles, model="cooperative")   # A (or k of the cluster length) fitted
 
 Figures (Figs. 6-8 of the paper) are in :mod:`lmpgran.continuum.figures`.
 """
-from .compare import Comparison, compare
+from .calibrate import NonlocalFit, fit_nonlocal
+from .compare import Comparison, compare, measure_noise_floor
 from .models import MODELS, ConvergenceError, ModelResult, cluster, cooperative, local
-from .rheology import LocalFit, LocalRheology, fit_local
+from .rheology import (FORMS, JopRheology, LocalFit, LocalRheology, PowerRheology, fit_local,
+                       fit_rheology, select_rheology)
 
-__all__ = ["Comparison", "ConvergenceError", "LocalFit", "LocalRheology", "MODELS",
-           "ModelResult", "cluster", "compare", "cooperative", "fit_local", "local"]
+__all__ = ["Comparison", "ConvergenceError", "FORMS", "JopRheology", "LocalFit", "LocalRheology",
+           "MODELS", "ModelResult", "NonlocalFit", "PowerRheology", "cluster", "compare",
+           "cooperative", "fit_local", "fit_nonlocal", "fit_rheology", "local",
+           "measure_noise_floor", "select_rheology"]

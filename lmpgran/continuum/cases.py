@@ -30,14 +30,15 @@ def poiseuille(y=None, H: float = 80.0, g: float = 0.01, phi: float = 0.8, Pw: f
 
 
 def synthetic_profile(y, mu, P, scatter: float = 0.15, floor: float = 1e-6,
-                      seed: int = 0) -> pd.DataFrame:
-    """A stand-in for a measured profile: the cooperative model's I with log-normal scatter.
+                      seed: int = 0, model=cooperative, **options) -> pd.DataFrame:
+    """A stand-in for a measured profile: a model's I (the cooperative one by default, with
+    ``options`` such as ``A=0.3``) with log-normal scatter.
 
     It has the columns of a measured profile (y, phi, vx, shear_rate, sigma_xx, sigma_yy,
     sigma_xy, mu, P, I) so that figures and comparisons can be shown without a DEM run.
     """
     rng = np.random.default_rng(seed)
-    I = cooperative(y, mu, P).I * np.exp(scatter * rng.standard_normal(y.size)) + floor
+    I = model(y, mu, P, **options).I * np.exp(scatter * rng.standard_normal(y.size)) + floor
     shear_rate = np.sign(mu) * I * np.sqrt(P)
     vx = np.concatenate([[0.0], np.cumsum(0.5 * (shear_rate[1:] + shear_rate[:-1])
                                           * np.diff(y))])

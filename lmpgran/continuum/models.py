@@ -6,7 +6,7 @@ All three share one signature, ``model(y, mu, P, law=..., ...)``, and return a
 * :func:`local` -- the local law, Eq. 1: I = I_l(mu);
 * :func:`cooperative` -- Eq. 2: f = gamma_dot/|mu|, xi^2 f'' = f - f_l, xi = A d/sqrt(||mu| - mu0|);
 * :func:`cluster` -- Eqs. 13-14: gamma_dot - gamma_dot_l = (l^2/24) gamma_dot'',
-  l = min(d/sqrt(I), |y - y_w|), solved self-consistently in I.
+  l = min(k d/sqrt(I), |y - y_w|), solved self-consistently in I (k = 1 in the paper).
 
 Both nonlocal models have a null gradient (of f, of gamma_dot) at both ends. They are solved on
 an internal uniform grid by the tridiagonal core in :mod:`.core` and interpolated back to y.
@@ -96,8 +96,11 @@ def cooperative(y, mu, P, law: LocalRheology = DEFAULT_LAW, A: float = 0.41, d: 
 
 def cluster(y, mu, P, law: LocalRheology = DEFAULT_LAW, d: float = 1.0, rho: float = 1.0,
             walls=None, I_given=None, n: int | None = None, tol: float = 1e-10,
-            max_iter: int = 50) -> ModelResult:
+            max_iter: int = 50, k: float = 1.0) -> ModelResult:
     """The cluster model, Eqs. 13-14, with gamma_dot' = 0 at both ends.
+
+    ``k`` is the prefactor of the cluster length, l = k d/sqrt(I) away from walls (the paper
+    takes k = 1); :func:`~.calibrate.fit_nonlocal` fits it to measured profiles.
 
     ``walls``: wall positions (default: both ends of y; ``()`` for none). They may lie outside
     [y[0], y[-1]], as the walls do for strip-averaged profiles. l is also capped by the domain
@@ -113,7 +116,7 @@ def cluster(y, mu, P, law: LocalRheology = DEFAULT_LAW, d: float = 1.0, rho: flo
     stay strictly diagonally dominant, so the scheme converges with refinement.
     """
     y, mu, P = _check_profile(y, mu, P)
-    _check_positive(d=d, rho=rho)
+    _check_positive(d=d, rho=rho, k=k)
     if max_iter < 1:
         raise InputError(f"max_iter must be >= 1, got {max_iter}")
     x = _grid(y, mu, law.mu0, n)
@@ -125,10 +128,12 @@ def cluster(y, mu, P, law: LocalRheology = DEFAULT_LAW, d: float = 1.0, rho: flo
     ones = np.ones_like(x)
     scale = max(float(np.max(gamma_l)), np.finfo(float).tiny)
 
+    free2 = (k * d) ** 2  # l^2 I away from the caps
+
     def ell2_of(I):
-        # l^2 = min(d^2/I, cap^2); the comparison is written without dividing by I = 0.
-        active = I * cap2 > d * d
-        return np.where(active, d * d / np.where(active, I, 1.0), cap2), active
+        # l^2 = min(k^2 d^2/I, cap^2); the comparison is written without dividing by I = 0.
+        active = I * cap2 > free2
+        return np.where(active, free2 / np.where(active, I, 1.0), cap2), active
 
     def residual_of(gamma, c):
         return core.apply(stencil, c, gamma) - gamma + gamma_l
@@ -158,7 +163,7 @@ MODELS = {"local": local, "cooperative": cooperative, "cluster": cluster}
 def _cluster_newton(stencil, gamma_l, speed, d, ell2_of, residual_of, scale, tol, max_iter):
     """Damped Newton on F(gamma) = (l(gamma)^2/24) gamma'' - gamma + gamma_l = 0.
 
-    The Jacobian stays tridiagonal: dl^2/dgamma is diagonal, -l^2/gamma where l = d/sqrt(I)
+    The Jacobian stays tridiagonal: dl^2/dgamma is diagonal, -l^2/gamma where l = k d/sqrt(I)
     and 0 where the cap is active. A backtracking line search on |F| makes it descend where a
     plain substitution I -> l -> I overshoots and oscillates.
     """

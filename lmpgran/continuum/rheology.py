@@ -1,4 +1,15 @@
-"""The local mu(I) law (Eq. 1 of the paper) and its fit to plane-shear runs."""
+"""Local mu(I) laws (Eq. 1 of the paper and two curved forms) and their fits to plane-shear runs.
+
+Three forms, each with a yield stress ratio ``mu0`` below which I = 0:
+
+* ``line``  -- the paper's mu = mu0 + b I (:class:`LocalRheology`);
+* ``jop``   -- Jop et al.'s mu = mu_s + (mu_2 - mu_s) / (1 + I0/I) (:class:`JopRheology`);
+* ``power`` -- mu = mu0 + c I^n (:class:`PowerRheology`).
+
+Every law has ``I(mu)`` (for a signed mu, >= 0) and ``mu(I)``; the continuum models only use
+these and ``mu0``. :func:`fit_rheology` fits any form on any I range with error bars and
+chi^2/dof; :func:`select_rheology` picks the form the data support.
+"""
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -6,8 +17,26 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import curve_fit
 
 from ..errors import InputError
+
+
+def _check(**values):
+    for name, (v, low) in values.items():
+        if not (np.isfinite(v) and v > low):
+            raise InputError(f"{name} must be finite and > {low}, got {v}")
+
+
+def _excess(mu, mu0):
+    return np.maximum(np.abs(np.asarray(mu, dtype=float)) - mu0, 0.0)
+
+
+def _I_values(I):
+    I = np.asarray(I, dtype=float)
+    if np.any(I < 0):
+        raise InputError("I must be >= 0")
+    return I
 
 
 @dataclass(frozen=True)
@@ -20,48 +49,198 @@ class LocalRheology:
     def __post_init__(self):
         if not (np.isfinite(self.mu0) and self.mu0 >= 0):
             raise InputError(f"mu0 must be finite and >= 0, got {self.mu0}")
-        if not (np.isfinite(self.b) and self.b > 0):
-            raise InputError(f"b must be finite and > 0, got {self.b}")
+        _check(b=(self.b, 0))
 
     def I(self, mu):
         """Inertial number (>= 0) for a stress ratio mu of either sign."""
-        return np.maximum(np.abs(np.asarray(mu, dtype=float)) - self.mu0, 0.0) / self.b
+        return _excess(mu, self.mu0) / self.b
 
     def mu(self, I):
         """Stress ratio magnitude for an inertial number I >= 0 (the inverse of :meth:`I`)."""
-        I = np.asarray(I, dtype=float)
-        if np.any(I < 0):
-            raise InputError("I must be >= 0")
-        return self.mu0 + self.b * I
+        return self.mu0 + self.b * _I_values(I)
+
+
+@dataclass(frozen=True)
+class JopRheology:
+    """mu = mu_s + (mu_2 - mu_s) / (1 + I0 / I); mu0 = mu_s. I is inf for |mu| >= mu_2."""
+
+    mu_s: float
+    mu_2: float
+    I0: float
+
+    def __post_init__(self):
+        _check(mu_s=(self.mu_s, 0), I0=(self.I0, 0))
+        if not (np.isfinite(self.mu_2) and self.mu_2 > self.mu_s):
+            raise InputError(f"mu_2 must be finite and > mu_s = {self.mu_s}, got {self.mu_2}")
+
+    @property
+    def mu0(self) -> float:
+        return self.mu_s
+
+    def I(self, mu):
+        x = _excess(mu, self.mu_s)
+        room = (self.mu_2 - self.mu_s) - x
+        return np.divide(self.I0 * x, room, out=np.full_like(x, np.inf), where=room > 0)
+
+    def mu(self, I):
+        I = _I_values(I)
+        return self.mu_s + (self.mu_2 - self.mu_s) * I / (I + self.I0)
+
+
+@dataclass(frozen=True)
+class PowerRheology:
+    """mu = mu0 + c I^n above yield, I = 0 below it."""
+
+    mu0: float
+    c: float
+    n: float
+
+    def __post_init__(self):
+        _check(mu0=(self.mu0, 0), c=(self.c, 0), n=(self.n, 0))
+
+    def I(self, mu):
+        return (_excess(mu, self.mu0) / self.c) ** (1.0 / self.n)
+
+    def mu(self, I):
+        return self.mu0 + self.c * _I_values(I) ** self.n
+
+
+#: form -> (law class, parameter names, mu(I, *params) used by the fit).
+FORMS = {
+    "line": (LocalRheology, ("mu0", "b"), lambda I, mu0, b: mu0 + b * I),
+    "jop": (JopRheology, ("mu_s", "mu_2", "I0"),
+            lambda I, mu_s, mu_2, I0: mu_s + (mu_2 - mu_s) * I / (I + I0)),
+    "power": (PowerRheology, ("mu0", "c", "n"), lambda I, mu0, c, n: mu0 + c * I ** n),
+}
 
 
 @dataclass(frozen=True)
 class LocalFit:
-    """A weighted least-squares fit of mu = mu0 + b I, with standard errors."""
+    """A weighted least-squares fit of one form of mu(I), with standard errors.
 
-    mu0: float
-    b: float
-    mu0_err: float
-    b_err: float
+    ``values`` and ``errors`` map parameter names to numbers; each is also an attribute
+    (``fit.mu0``, ``fit.mu0_err``). ``chi2`` uses the points' sigma (or, without it, unit
+    weights), ``dof = n - parameters``, ``aic = chi2 + 2 * parameters``. ``I_range`` is the
+    range the runs were taken from.
+    """
+
+    form: str
+    values: dict
+    errors: dict
     covariance: np.ndarray
     chi2: float
     n: int
+    I_range: tuple[float, float]
+
+    def __getattr__(self, name):
+        values, errors = self.__dict__.get("values", {}), self.__dict__.get("errors", {})
+        if name in values:
+            return values[name]
+        if name.endswith("_err") and name[:-4] in errors:
+            return errors[name[:-4]]
+        raise AttributeError(name)
 
     @property
-    def law(self) -> LocalRheology:
-        return LocalRheology(self.mu0, self.b)
+    def dof(self) -> int:
+        return self.n - len(self.values)
+
+    @property
+    def chi2_dof(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else float("nan")
+
+    @property
+    def aic(self) -> float:
+        return self.chi2 + 2 * len(self.values)
+
+    @property
+    def law(self):
+        return FORMS[self.form][0](**self.values)
 
 
-def fit_local(I, mu=None, sigma=None, *, min_I: float = 0.0) -> LocalFit:
-    """Fit mu0 and b to plane-shear results.
+def fit_rheology(I, mu=None, sigma=None, *, form: str = "line", I_range=(0.0, np.inf),
+                 min_I: float | None = None) -> LocalFit:
+    """Fit one form of mu(I) to plane-shear results.
 
     ``I, mu`` are arrays (one value per run), or ``I`` is a summary table (DataFrame or dict of
     columns) with columns ``I`` and ``mu`` and, optionally, ``mu_err`` used as ``sigma``, or a
     list of runs (mappings or objects with ``I``, ``mu`` and optionally ``mu_err``).
     ``sigma`` (standard errors of mu) makes the fit weighted and the errors absolute; without it
     the errors are scaled by the scatter of the residuals, as in ``scipy.optimize.curve_fit``.
-    Runs with I <= ``min_I`` (not flowing) are left out.
+    Only runs with ``I_range[0] < I <= I_range[1]`` are fitted (``min_I`` is the lower end, kept
+    for the line fit's old keyword); runs with I = 0 never flow and are always left out.
     """
+    if form not in FORMS:
+        raise InputError(f"form: {form!r} not allowed; choose from {list(FORMS)}")
+    law_class, names, model = FORMS[form]
+    I, mu, sigma = _points(I, mu, sigma)
+    low, high = (float(min_I), np.inf) if min_I is not None else map(float, I_range)
+    if not low < high:
+        raise InputError(f"I_range must be (low, high) with low < high, got ({low}, {high})")
+    keep = (I > max(low, 0.0)) & (I <= high)
+    n = int(keep.sum())
+    needed = len(names) + (0 if sigma is not None else 1)  # without sigma the scatter needs a spare
+    if n < needed:
+        raise InputError(f"I: the {form} form needs at least {needed} runs with {low:g} < I <= "
+                         f"{high:g}, got {n}")
+    x, y = I[keep], mu[keep]
+    s = None if sigma is None else sigma[keep]
+    p0, bounds = _start(form, x, y)
+    try:
+        values, cov = curve_fit(model, x, y, p0=p0, sigma=s, absolute_sigma=s is not None,
+                                bounds=bounds, maxfev=20000)
+    except RuntimeError as exc:
+        raise InputError(f"I: the {form} form does not converge on these runs ({exc})")
+    w = np.ones(n) if s is None else 1.0 / s ** 2
+    chi2 = float(np.sum(w * (y - model(x, *values)) ** 2))
+    return LocalFit(form, dict(zip(names, map(float, values))),
+                    dict(zip(names, map(float, np.sqrt(np.diag(cov))))), cov, chi2, n,
+                    (float(x.min()), float(x.max())))
+
+
+def fit_local(I, mu=None, sigma=None, *, min_I: float = 0.0) -> LocalFit:
+    """The paper's line, mu0 + b I: :func:`fit_rheology` with ``form="line"``."""
+    return fit_rheology(I, mu, sigma, form="line", min_I=min_I)
+
+
+def select_rheology(I, mu=None, sigma=None, *, forms=tuple(FORMS), I_range=(0.0, np.inf)):
+    """Fit every form and pick the one the data support.
+
+    The choice is by Akaike's criterion, AIC = chi^2 + 2 k (k parameters; chi^2 with the
+    points' sigma): the lowest AIC wins, except that a form with more parameters must beat
+    every simpler one by more than 2 (a difference of 2 or less is not evidence for the extra
+    parameter). Forms that cannot be fitted (too few runs, no convergence) are skipped.
+    Returns ``(best, fits)``: the chosen form's name and a dict form -> :class:`LocalFit`.
+    """
+    fits = {}
+    for form in forms:
+        try:
+            fits[form] = fit_rheology(I, mu, sigma, form=form, I_range=I_range)
+        except InputError:
+            continue
+    if not fits:
+        raise InputError("I: no form of mu(I) can be fitted on these runs")
+    by_size = sorted(fits, key=lambda f: (len(fits[f].values), fits[f].aic))
+    best = by_size[0]
+    for form in by_size[1:]:
+        if fits[form].aic < fits[best].aic - 2 and len(fits[form].values) > len(fits[best].values):
+            best = form
+    return best, fits
+
+
+def _start(form, x, y):
+    """A starting point and bounds for the nonlinear fits, from a straight line through the runs."""
+    slope, intercept = np.polyfit(x, y, 1) if x.size > 1 else (1.0, float(y[0]))
+    slope = max(slope, 1e-3)
+    mu0 = float(np.clip(intercept, 1e-3, y.min()))
+    if form == "line":
+        return (intercept, slope), (-np.inf, np.inf)
+    if form == "jop":
+        I0 = 0.3
+        return (mu0, mu0 + slope * I0, I0), ([0, 0, 1e-6], [np.inf, np.inf, np.inf])
+    return (mu0, slope, 1.0), ([0, 0, 1e-3], [np.inf, np.inf, 10.0])
+
+
+def _points(I, mu, sigma):
     if mu is None:
         table = I
         if isinstance(table, (list, tuple)):
@@ -83,22 +262,7 @@ def fit_local(I, mu=None, sigma=None, *, min_I: float = 0.0) -> LocalFit:
     for name, v in (("I", I), ("mu", mu)):
         if not np.all(np.isfinite(v)):
             raise InputError(f"{name} must be finite (no NaN or inf)")
-    keep = I > min_I
-    n = int(keep.sum())
-    needed = 2 if sigma is not None else 3  # without sigma, the scatter needs a spare run
-    if n < needed:
-        raise InputError(f"I: need at least {needed} runs with I > {min_I}, got {n}")
-    x, y = I[keep], mu[keep]
-    w = np.ones(n) if sigma is None else 1.0 / sigma[keep] ** 2
-    X = np.column_stack([np.ones(n), x])
-    normal = X.T @ (w[:, None] * X)
-    coef = np.linalg.solve(normal, X.T @ (w * y))
-    cov = np.linalg.inv(normal)
-    chi2 = float(np.sum(w * (y - X @ coef) ** 2))
-    if sigma is None:
-        cov = cov * chi2 / (n - 2)
-    return LocalFit(mu0=float(coef[0]), b=float(coef[1]), mu0_err=float(np.sqrt(cov[0, 0])),
-                    b_err=float(np.sqrt(cov[1, 1])), covariance=cov, chi2=chi2, n=n)
+    return I, mu, sigma
 
 
 def _run_fields(run) -> dict:
