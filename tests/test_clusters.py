@@ -18,6 +18,9 @@ from lmpgran.analysis import (
     triangulate,
 )
 from lmpgran.analysis import neighbours
+from lmpgran.analysis.clusters import mean_length_estimate
+from lmpgran.errors import InputError
+from lmpgran.stats import estimate
 
 RATE = 0.02
 SPIN = -RATE / 2  # a cluster turning like a rigid body at the paper's ω = γ̇/2
@@ -120,6 +123,28 @@ def test_size_pdf_is_normalised_on_whole_sizes():
     assert pdf[0] * (first_edge_hi - 1.1 * np.sqrt(2.5)) == pytest.approx(share)
 
 
+def test_size_fit_above_a_minimum_size_recovers_a_steeper_law():
+    lengths = _sample_sizes(beta=2.0, cutoff=15.0, count=20000, seed=3)
+    fit = fit_size_distribution(lengths, min_grains=6)
+    assert fit.clusters == int((np.rint(lengths**2) >= 6).sum())
+    assert abs(fit.beta - 2.0) < 3 * fit.beta_err and abs(fit.cutoff - 15.0) < 3 * fit.cutoff_err
+    with pytest.raises(InputError, match="^min_grains"):
+        fit_size_distribution(lengths, min_grains=2)
+
+
+def test_length_scaling_weighted_fit_of_cutoffs():
+    """ℓc = 2 d I^-0.5 with 5% errors: the weighted log-log fit is exact on exact points, and
+    on noisy points α is within its absolute error bar."""
+    I = np.array([5e-4, 2e-3, 1e-2, 3e-2, 1e-1])
+    exact = 2.0 / np.sqrt(I)
+    fit = fit_length_scaling(I, exact, errors=0.05 * exact)
+    assert fit.alpha == pytest.approx(0.5, rel=1e-12) and fit.k == pytest.approx(2.0, rel=1e-12)
+    # The absolute error of the slope of a weighted line: 0.05 / sqrt(sum (ln I - mean)^2).
+    x = np.log(I)
+    assert fit.alpha_err == pytest.approx(0.05 / np.sqrt(np.sum((x - x.mean()) ** 2)), rel=1e-9)
+    assert fit.chi2_dof == pytest.approx(0.0, abs=1e-20)
+
+
 def test_length_scaling_fit_is_exact_on_a_power_law():
     I = np.array([5e-4, 3e-3, 1e-2, 1e-1])
     fit = fit_length_scaling(I, 2.5 * 1.1 / I**0.5, diameter=1.1)
@@ -152,8 +177,33 @@ def test_run_together_matches_separate_runs_and_triangulates_once(tmp_path, monk
     np.testing.assert_array_equal(together[1].frames, [0, 2])
 
 
-def test_mean_length_per_cluster_and_per_grain():
+def test_mean_length_per_grain_by_default_and_per_cluster():
     lengths = [np.sqrt([3.0, 12.0]), np.sqrt([3.0])]  # clusters of 3, 12 and 3 grains, d = 1
-    assert mean_length(lengths) == pytest.approx((2 * np.sqrt(3) + np.sqrt(12)) / 3)
-    # Per grain: 18 grains, 12 of them in the cluster of length √12.
-    assert mean_length(lengths, per="grain") == pytest.approx((6 * np.sqrt(3) + 12 * np.sqrt(12)) / 18)
+    # Per grain (the default): 18 grains, 12 of them in the cluster of length √12.
+    grain = (6 * np.sqrt(3) + 12 * np.sqrt(12)) / 18
+    assert mean_length(lengths) == pytest.approx(grain, rel=1e-15)
+    assert mean_length(lengths, per="grain") == mean_length(lengths)
+    assert mean_length(lengths, per="cluster") == pytest.approx((2 * np.sqrt(3) + np.sqrt(12)) / 3,
+                                                                 rel=1e-15)
+    assert mean_length_estimate(lengths).mean == pytest.approx(grain, rel=1e-15)
+    with pytest.raises(InputError, match="^per"):
+        mean_length(lengths, per="triplet")
+
+
+def test_mean_length_error_bar_is_the_correlated_one_of_the_snapshot_series():
+    """Known answers where the ratio estimator reduces to a plain mean. Per cluster, one
+    cluster per snapshot: ⟨ℓ⟩ is the mean of the series ℓ_t. Per grain, two clusters of n and
+    40 − n grains per snapshot (40 jammed grains each time): ⟨ℓ⟩_w is the mean of
+    (n^1.5 + (40 − n)^1.5)/40. In both the error is exactly lmpgran.stats' on that series,
+    with its statistical inefficiency (the series is correlated in time)."""
+    rng = np.random.default_rng(4)
+    n = 3 + np.cumsum(rng.integers(-2, 3, 400)) % 34  # 3..36 grains, a random walk in time
+    got = mean_length_estimate([[x] for x in np.sqrt(n)], per="cluster")
+    want = estimate(np.sqrt(n), warn=False)
+    assert got.mean == pytest.approx(want.mean, rel=1e-12)
+    assert got.error == pytest.approx(want.error, rel=1e-9) and got.inefficiency > 2
+    frames = [np.sqrt([x, 40 - x]) for x in n]
+    got = mean_length_estimate(frames)
+    want = estimate((n**1.5 + (40 - n) ** 1.5) / 40, warn=False)
+    assert got.mean == pytest.approx(want.mean, rel=1e-12)
+    assert got.error == pytest.approx(want.error, rel=1e-9) and got.inefficiency > 2

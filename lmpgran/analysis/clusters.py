@@ -4,6 +4,13 @@ Triplets are Delaunay triangles. A triplet k is jammed when its largest pair rel
 |Δv^k|max is below ⟨|Δv|⟩, the mean over every neighbour pair of the frame. Jammed triplets
 that share a side join into one cluster; a cluster of n distinct grains has the length
 ℓ_m = d·√n, d the mean grain diameter.
+
+Statistics: the mean cluster length is grain-weighted by default (the length of the cluster a
+jammed grain belongs to, :func:`mean_length`), with the plain per-cluster mean beside it; its
+error bar comes from the per-snapshot sums through :mod:`lmpgran.stats`
+(:func:`mean_length_estimate`); the size PDF is fitted as a power law with an exponential
+cutoff by maximum likelihood (:func:`fit_size_distribution`); ℓ ∝ I^−α is fitted across runs
+(:func:`fit_length_scaling`), for ⟨ℓ⟩ or for the cutoff ℓc.
 """
 from __future__ import annotations
 
@@ -11,11 +18,12 @@ from typing import NamedTuple
 
 import numpy as np
 from MDAnalysis.analysis.results import ResultsGroup
-from scipy import integrate, optimize, sparse, stats
+from scipy import integrate, optimize, sparse
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 from ..io import POSITIONS
+from ..stats import Estimate, estimate
 from .neighbours import TriangulatedAnalysis, Triangulation
 
 MIN_CLUSTER_GRAINS = 3  # one triplet
@@ -144,21 +152,48 @@ def _pooled(lengths) -> np.ndarray:
     return np.concatenate([np.ravel(x) for x in lengths]) if len(lengths) else np.zeros(0)
 
 
-def mean_length(lengths, per: str = "cluster") -> float:
+#: The power of ℓ that weighs each cluster in a mean: one per cluster, n ∝ ℓ² per grain.
+WEIGHT_POWER = {"cluster": 0, "grain": 2}
+
+
+def _weight_power(per: str) -> int:
+    if per not in WEIGHT_POWER:
+        raise InputError(f"per: {per!r} not allowed; choose 'grain' or 'cluster'")
+    return WEIGHT_POWER[per]
+
+
+def mean_length(lengths, per: str = "grain") -> float:
     """⟨ℓ⟩ over every cluster of every frame (a list of per-frame arrays, or one array).
 
-    ``per="cluster"`` averages over clusters; ``per="grain"`` weights each cluster by its n
-    grains (n ∝ ℓ²), the length of the cluster a jammed grain belongs to. Small clusters
-    dominate the first; the second follows the large ones.
+    ``per="grain"`` (the default) weights each cluster by its n grains (n ∝ ℓ²): the length
+    of the cluster a jammed grain belongs to, Σℓ³/Σℓ². It follows the large clusters and
+    scales as d/√I. ``per="cluster"`` is the plain mean over clusters, Σℓ/N; the smallest
+    clusters (single triplets) dominate it, which pins it near the minimum size.
     """
+    p = _weight_power(per)
     pooled = _pooled(lengths)
     if pooled.size == 0:
         raise InputError("lengths: no clusters to average")
-    if per == "cluster":
-        return float(pooled.mean())
-    if per == "grain":
-        return float((pooled**3).sum() / (pooled**2).sum())
-    raise InputError(f"per: {per!r} not allowed; choose 'cluster' or 'grain'")
+    return float((pooled ** (p + 1)).sum() / (pooled ** p).sum())
+
+
+def mean_length_estimate(lengths, per: str = "grain") -> Estimate:
+    """⟨ℓ⟩ of a run with its error bar; ``lengths`` is one array per snapshot, in time order.
+
+    ⟨ℓ⟩ = Σ_t a_t / Σ_t b_t with a_t = Σ ℓ^(p+1) and b_t = Σ ℓ^p over the clusters of snapshot
+    t (p = 2 per grain, 0 per cluster). Snapshots are correlated in time, so the error is that
+    of a ratio of means: the standard error of the mean of z_t = (a_t − ⟨ℓ⟩ b_t) / mean(b),
+    from :func:`lmpgran.stats.estimate` (statistical inefficiency over the snapshot series).
+    """
+    p = _weight_power(per)
+    frames = [np.ravel(x) for x in lengths]
+    a = np.array([(x ** (p + 1)).sum() for x in frames])
+    b = np.array([(x ** p).sum() for x in frames])
+    if b.sum() == 0:
+        raise InputError("lengths: no clusters to average")
+    mean = float(a.sum() / b.sum())
+    spread = estimate((a - mean * b) / b.mean(), warn=False)
+    return Estimate(mean, spread.error, spread.inefficiency, spread.n_eff)
 
 
 def size_pdf(lengths, bins: int = 20, diameter: float = 1.0):
@@ -184,20 +219,28 @@ class SizeFit(NamedTuple):
     beta_err: float
     cutoff: float  # ℓc
     cutoff_err: float
+    clusters: int = 0  # how many clusters (n >= min_grains) the fit used
 
 
-def fit_size_distribution(lengths, diameter: float = 1.0) -> SizeFit:
+def fit_size_distribution(lengths, diameter: float = 1.0,
+                          min_grains: int = MIN_CLUSTER_GRAINS) -> SizeFit:
     """Maximum-likelihood fit of P(ℓ) ∝ ℓ^−β · exp(−ℓ/ℓc) to cluster lengths.
 
-    Sizes are integers n ≥ 3 with ℓ = d·√n, so the fit is on the discrete law
-    P(n) ∝ ℓ^−β · exp(−ℓ/ℓc) · dℓ/dn ∝ ℓ^−(β+1) · exp(−ℓ/ℓc). Errors are from the inverse
-    Hessian of the log-likelihood.
+    Sizes are integers n ≥ ``min_grains`` with ℓ = d·√n (smaller clusters are left out), so the
+    fit is on the discrete law P(n) ∝ ℓ^−β · exp(−ℓ/ℓc) · dℓ/dn ∝ ℓ^−(β+1) · exp(−ℓ/ℓc),
+    normalised over n ≥ ``min_grains``. Errors are from the inverse Hessian of the
+    log-likelihood, which treats clusters as independent; clusters of consecutive snapshots
+    that share grains make them a lower bound.
     """
+    if int(min_grains) != min_grains or min_grains < MIN_CLUSTER_GRAINS:
+        raise InputError(f"min_grains must be an integer >= {MIN_CLUSTER_GRAINS}, got {min_grains}")
     n = np.rint((_pooled(lengths) / diameter) ** 2).astype(np.int64)
+    n = n[n >= min_grains]
     if n.size < 10:
-        raise InputError(f"lengths: need at least 10 clusters for a fit, got {n.size}")
+        raise InputError(f"lengths: need at least 10 clusters of >= {min_grains} grains for a fit, "
+                         f"got {n.size}")
     counts = np.bincount(n)
-    support = np.arange(MIN_CLUSTER_GRAINS, max(2 * n.max(), 1000) + 1)
+    support = np.arange(int(min_grains), max(2 * n.max(), 1000) + 1)
     ell_support = diameter * np.sqrt(support)
     observed = np.flatnonzero(counts)
     ell_obs, weight = diameter * np.sqrt(observed), counts[observed]
@@ -221,7 +264,8 @@ def fit_size_distribution(lengths, diameter: float = 1.0) -> SizeFit:
     hessian = _hessian(nll, best.x)
     cov = np.linalg.pinv(hessian)
     beta, cutoff = best.x[0], np.exp(best.x[1])
-    return SizeFit(float(beta), float(np.sqrt(cov[0, 0])), float(cutoff), float(cutoff * np.sqrt(cov[1, 1])))
+    return SizeFit(float(beta), float(np.sqrt(cov[0, 0])), float(cutoff),
+                   float(cutoff * np.sqrt(cov[1, 1])), int(n.size))
 
 
 def _hessian(f, x, step=1e-4):
@@ -239,18 +283,40 @@ class LengthScaling(NamedTuple):
     alpha_err: float
     k: float
     k_err: float
+    chi2_dof: float = float("nan")  # with errors given; nan otherwise
 
 
-def fit_length_scaling(inertial_numbers, mean_lengths, diameter: float = 1.0) -> LengthScaling:
-    """Fit ⟨ℓ⟩ = k·d / I^α across runs (least squares in log-log); α and k with standard errors."""
+def fit_length_scaling(inertial_numbers, mean_lengths, diameter: float = 1.0,
+                       errors=None) -> LengthScaling:
+    """Fit ℓ = k·d / I^α across runs, a straight line in log-log; α and k with standard errors.
+
+    ``mean_lengths`` may be ⟨ℓ⟩ (either mean) or the cutoffs ℓc of the size PDFs. With
+    ``errors`` (their standard errors) the fit is weighted by σ_lnℓ = error/ℓ and the errors
+    are absolute, with χ²/dof reported; without them the errors come from the scatter of the
+    points (ordinary least squares), and from 2 runs there is no error bar.
+    """
     I = np.asarray(inertial_numbers, dtype=float)
     ell = np.asarray(mean_lengths, dtype=float)
     if I.shape != ell.shape or I.size < 2:
         raise InputError("inertial_numbers: need one mean length per inertial number, at least 2 runs")
     if (I <= 0).any() or (ell <= 0).any():
         raise InputError("inertial_numbers: I and ⟨ℓ⟩ must be > 0 for a log-log fit")
-    fit = stats.linregress(np.log(I), np.log(ell / diameter))
-    k = float(np.exp(fit.intercept))
-    if I.size == 2:
-        return LengthScaling(float(-fit.slope), float("nan"), k, float("nan"))
-    return LengthScaling(float(-fit.slope), float(fit.stderr), k, float(k * fit.intercept_stderr))
+    x, y = np.log(I), np.log(ell / diameter)
+    X = np.column_stack([np.ones_like(x), -x])  # ln ℓ/d = ln k − α ln I
+    if errors is None:
+        w, scale = np.ones_like(x), None
+    else:
+        sigma = np.broadcast_to(np.asarray(errors, dtype=float), I.shape) / ell
+        if not np.all(np.isfinite(sigma) & (sigma > 0)):
+            raise InputError("errors must be finite and > 0")
+        w, scale = 1.0 / sigma**2, 1.0
+    normal = X.T @ (w[:, None] * X)
+    coef = np.linalg.solve(normal, X.T @ (w * y))
+    chi2 = float(np.sum(w * (y - X @ coef) ** 2))
+    dof = I.size - 2
+    if scale is None:
+        scale = chi2 / dof if dof > 0 else float("nan")
+    cov = np.linalg.inv(normal) * scale
+    k = float(np.exp(coef[0]))
+    return LengthScaling(float(coef[1]), float(np.sqrt(cov[1, 1])), k, float(k * np.sqrt(cov[0, 0])),
+                         chi2 / dof if errors is not None and dof > 0 else float("nan"))
