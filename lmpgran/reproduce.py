@@ -94,7 +94,7 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     """Per plane-shear run: I, mu, phi (with errors) and the jammed-cluster lengths."""
     import json
 
-    from .analysis.clusters import JammedClusters, mean_length
+    from .analysis.clusters import JammedClusters, mean_length_estimate
     from .io import load
 
     rows = []
@@ -103,13 +103,11 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
         universe = load(directory / "dump.lammpstrj")
         frames = steady_frames(universe, record)
         lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-        blocks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
         row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(frames),
                "lengths": lengths}
-        for per in ("cluster", "grain"):
-            means = [mean_length([lengths[i] for i in b], per=per) for b in blocks]
-            row[f"ell_{per}"] = mean_length(lengths, per=per)
-            row[f"ell_{per}_err"] = float(np.std(means, ddof=1) / math.sqrt(len(means)))
+        for per in ("cluster", "grain"):  # snapshot-correlated error bars, from lmpgran.stats
+            ell = mean_length_estimate(lengths, per=per)
+            row[f"ell_{per}"], row[f"ell_{per}_err"] = ell.mean, ell.error
         for name in ("I", "mu", "phi"):
             row[name] = record["steady"][name]["mean"]
             row[f"{name}_err"] = record["steady"][name]["error"]
@@ -117,9 +115,10 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values("I").reset_index(drop=True)
 
 
-def wall_comparisons(job_dirs: list[tuple[str, Path]]):
-    """Each wall run's measured profile against the three models (Figs. 6-8)."""
-    from .continuum import compare
+def wall_comparisons(job_dirs: list[tuple[str, Path]], fitted_law=None):
+    """Each wall run's measured profile against the three models (Figs. 6-8), scored under the
+    paper's law and, when given, the material's fitted law."""
+    from .continuum import LocalRheology, compare
     from .profiles import read_profiles
 
     out = []
@@ -128,7 +127,10 @@ def wall_comparisons(job_dirs: list[tuple[str, Path]]):
         if profile is None:
             continue
         flowing = profile[profile["flow"]].reset_index(drop=True)
-        out.append((label, compare(flowing)))
+        laws = {"paper": LocalRheology(PAPER["mu0"], PAPER["b"])}
+        if fitted_law is not None:
+            laws["fitted"] = fitted_law
+        out.append((label, compare(flowing, laws=laws)))
     return out
 
 
@@ -213,6 +215,8 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool =
     sweep = plane_shear_clusters(shear_dirs)
     fit = fit_local(sweep["I"].to_numpy(), sweep["mu"].to_numpy(), sweep["mu_err"].to_numpy())
     lines += section_fig2(shear_dirs, sweep, figures)
+    rheology_lines, fitted_law = section_rheology(sweep)
+    lines += rheology_lines
     size_fits = []
     for _, row in sweep.iterrows():
         try:
@@ -227,10 +231,12 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, jobs: int = 2, run: bool =
                      "⟨ℓ⟩ over clusters": (sweep["ell_cluster"], scaling["cluster"])},
         figures / "fig4b_mean_length.png")
     lines += section_fig4(sweep, scaling, fit)
+    lines += section_cluster_sizes(sweep, size_fits, scaling["grain"])
 
     # Figs. 6-8: wall flows against the three models.
-    comparisons = wall_comparisons(wall_dirs)
+    comparisons = wall_comparisons(wall_dirs, fitted_law)
     lines += section_walls(comparisons, figures, model_figures)
+    lines += section_calibration(comparisons, fitted_law)
 
     # The numbers table.
     lines += section_numbers(fit, scaling, comparisons, plan)
@@ -333,21 +339,119 @@ def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
 
 
 def section_walls(comparisons, figures: Path, model_figures) -> list[str]:
+    from .continuum.compare import REGIONS
+
     lines = ["", "## Figs. 6–8: wall flows against the local, cooperative and cluster models", ""]
     if not comparisons:
         return lines + ["No wall run with profiles is finished here."]
-    rows = []
+    rows, floors = [], []
     for label, comparison in comparisons:
         model_figures.profiles_figure(comparison, [label], figures / f"fig67_{label}.png")
         lines.append(f"![{label}](figures/fig67_{label}.png)")
+        floors.append(f"{label} {comparison.noise_floor:.2g} ({comparison.floor_source})")
         for model, err in comparison.errors.iterrows():
-            rows.append({"run": label, "model": model, "rel_L2_error_in_I": err["rel_l2"],
-                         "log_rms_error": err["log_rms"], "layers": int(err["n_layers"]),
-                         "mean_length": err["mean_length"]})
+            rows.append({"run": label, "law": err["law"], "model": model, "log_rms": err["log_rms"],
+                         **{f"log_rms {r}": err[f"log_rms_{r}"] for r in REGIONS},
+                         "strips (wall/flow/creep)": "/".join(str(int(err[f"n_{r}"])) for r in REGIONS),
+                         "rel_L2": err["rel_l2"], "mean_length": err["mean_length"]})
     model_figures.mean_lengths_figure([c for _, c in comparisons], [label for label, _ in comparisons],
                                       figures / "fig8_mean_lengths.png")
-    return lines + ["", "Errors of each model in I(y) over the layers above the noise floor:", "",
-                    _table(pd.DataFrame(rows)), "", "![Fig. 8](figures/fig8_mean_lengths.png)"]
+    return lines + ["", "Log error RMS of log10(I_model/I_DEM) of each model, under the paper's law and the "
+                    "law fitted on this material's plane-shear runs, over the strips above each run's own "
+                    f"noise floor in I ({'; '.join(floors)}): all of them, those within 2d of a wall, the "
+                    "flowing ones (|μ| > 0.26) and the creeping ones (|μ| ≤ 0.26). The relative L2 error "
+                    "weighs only the fastest strips.", "",
+                    _table(pd.DataFrame(rows), ".3g"), "", "![Fig. 8](figures/fig8_mean_lengths.png)"]
+
+
+def section_calibration(comparisons, fitted_law) -> list[str]:
+    """The cooperative A and the cluster prefactor k fitted on all wall profiles at once."""
+    from .continuum import LocalRheology, fit_nonlocal
+
+    if not comparisons:
+        return []
+    profiles = [c.profile.drop(columns=["scored", "region"]) for _, c in comparisons]
+    laws = {"paper": LocalRheology(PAPER["mu0"], PAPER["b"])}
+    if fitted_law is not None:
+        laws["fitted"] = fitted_law
+    rows = []
+    for law_name, law in laws.items():
+        for model, paper in (("cooperative", 0.41), ("cluster", 1.0)):
+            try:
+                f = fit_nonlocal(profiles, model=model, law=law)
+            except Exception as exc:  # a fit that cannot run is reported, not hidden
+                rows.append({"law": law_name, "model": model, "fitted": f"failed: {exc}"})
+                continue
+            rows.append({"law": law_name, "model": model, "parameter": f.parameter, "paper": paper,
+                         "fitted": _estimate(f.value, f.error),
+                         "verdict": "at the search bound: not resolved" if f.at_bound
+                         else _agreement(f.value, f.error, paper),
+                         "log_rms at fit": f.log_rms, "strips": f.n_layers, "g": f.inefficiency})
+    return ["", "## Calibrating the nonlocal models on these wall runs", "",
+            f"A (cooperative) and k in ℓ = k d/√I (cluster), fitted in log space on all {len(profiles)} wall "
+            "profiles at once over the scored strips; error bars from the residual scatter, inflated by the "
+            "statistical inefficiency g of the residuals along y. Where ℓ is capped by the distance to a wall "
+            "or to μ = 0 at every strip, I(y) does not depend on k and its error bar is infinite.", "",
+            _table(pd.DataFrame(rows), ".3g")]
+
+
+def section_rheology(sweep: pd.DataFrame):
+    """The three forms of mu(I) over the paper's I range and over the range run; returns the
+    report lines and the law of the form the runs support (over the range run)."""
+    from .continuum.rheology import select_rheology
+
+    ranges = {"paper's range (5e-4 < I <= 0.1)": (5e-4, 0.1), "range run": (0.0, np.inf)}
+    rows, chosen, fitted_law = [], {}, None
+    for name, I_range in ranges.items():
+        try:
+            best, fits = select_rheology(sweep["I"], sweep["mu"], sweep["mu_err"], I_range=I_range)
+        except InputError as exc:
+            rows.append({"I range": name, "form": "-", "parameters": str(exc)})
+            continue
+        chosen[name] = best
+        for form, f in fits.items():
+            rows.append({"I range": name, "form": form + (" (chosen)" if form == best else ""),
+                         "parameters": ", ".join(f"{k} = {_estimate(v, f.errors[k])}" for k, v in f.values.items()),
+                         "runs": f.n, "χ²/dof": f.chi2_dof, "AIC": f.aic})
+        if I_range == ranges["range run"]:
+            fitted_law = fits[best].law
+    lines = ["", "## Local rheology in three forms", "",
+             "Weighted least squares on the plane-shear runs (μ error bars from lmpgran.stats): the paper's "
+             "line μ0 + b I, Jop's μs + (μ2 − μs)/(1 + I0/I) and μ0 + c Iⁿ. The chosen form has the lowest "
+             "AIC = χ² + 2k, a form with more parameters only if it beats every simpler one by more than 2.",
+             "", _table(pd.DataFrame(rows), ".3g")]
+    if fitted_law is not None:
+        described = ", ".join(f"{k} = {v:.3g}" for k, v in vars(fitted_law).items())
+        lines += ["", f"The wall flows below are also scored with the law chosen over the range run: "
+                      f"{type(fitted_law).__name__}({described})."]
+    return lines, fitted_law
+
+
+def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> list[str]:
+    """Both mean cluster lengths and the cutoff ℓc of the size PDF per run; α of ⟨ℓ⟩_w and of ℓc."""
+    from .analysis.clusters import fit_length_scaling
+
+    rows, cutoffs = [], []
+    for (_, row), f in zip(sweep.iterrows(), size_fits):
+        rows.append({"I": row["I"], "⟨ℓ⟩_w (grain-weighted)": _estimate(row["ell_grain"], row["ell_grain_err"]),
+                     "⟨ℓ⟩ per cluster": _estimate(row["ell_cluster"], row["ell_cluster_err"]),
+                     "β": _estimate(f.beta, f.beta_err) if f else "-",
+                     "ℓc": _estimate(f.cutoff, f.cutoff_err) if f else "-",
+                     "clusters": f.clusters if f else 0})
+        if f and np.isfinite(f.cutoff_err) and f.cutoff_err > 0:
+            cutoffs.append((row["I"], f.cutoff, f.cutoff_err))
+    lines = ["", "## Cluster-size statistics", "",
+             "P(ℓ) ∝ ℓ^−β exp(−ℓ/ℓc) fitted by maximum likelihood on all clusters (n ≥ 3 grains); ⟨ℓ⟩ error "
+             "bars from the snapshot series (lmpgran.stats, correlated in time).", "", _table(pd.DataFrame(rows)), "",
+             f"α from ⟨ℓ⟩_w ∝ I^−α: {_estimate(alpha_grain.alpha, alpha_grain.alpha_err)}."]
+    if len(cutoffs) >= 2:
+        I, ell, err = map(np.array, zip(*cutoffs))
+        alpha_c = fit_length_scaling(I, ell, errors=err)
+        lines[-1] += (f" α from ℓc ∝ I^−α (weighted by the ℓc error bars): "
+                      f"{_estimate(alpha_c.alpha, alpha_c.alpha_err)}, χ²/dof = {alpha_c.chi2_dof:.2g}.")
+    else:
+        lines[-1] += " α from ℓc: fewer than two runs with a resolved cutoff."
+    return lines
 
 
 def section_numbers(fit, scaling: dict, comparisons, plan: Plan) -> list[str]:

@@ -32,7 +32,9 @@ def test_noiseless_profiles_give_the_exact_value(model, name, truth):
     fit = fit_nonlocal(profile, model=model, walls=[()])
     assert fit.parameter == name
     assert fit.value == pytest.approx(truth, rel=1e-6)
-    assert fit.log_rms < 1e-6
+    assert fit.log_rms < 1e-6 and not fit.at_bound
+    # Searched where the truth is not, the fit ends on the bound and says so.
+    assert fit_nonlocal(profile, model=model, walls=[()], bounds=(2 * truth, 10)).at_bound
 
 
 def test_cooperative_A_is_recovered_within_its_error_bar_from_noisy_profiles():

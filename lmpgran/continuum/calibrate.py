@@ -24,7 +24,9 @@ class NonlocalFit:
     ``value ± error`` is the fitted A (cooperative) or k (cluster). ``log_rms`` is the RMS of
     log10(I_model/I_DEM) at that value over the ``n_layers`` scored strips of every profile;
     ``inefficiency`` is the statistical inefficiency g of the residuals along y, by which the
-    error's variance was multiplied. ``comparisons`` are the profiles scored at the fitted value.
+    error's variance was multiplied. ``at_bound`` is true when the best value sits on a bound
+    of the search: the data then prefer a value outside it and ``value`` is not a measurement.
+    ``comparisons`` are the profiles scored at the fitted value.
     """
 
     model: str
@@ -34,6 +36,7 @@ class NonlocalFit:
     log_rms: float
     n_layers: int
     inefficiency: float
+    at_bound: bool
     comparisons: list[Comparison]
 
 
@@ -94,5 +97,6 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     comparisons = [compare(p, models=(model,), law=law, walls=w, d=d, rho=rho,
                            noise_floor=floor, **{name: value})
                    for p, (m, w, floor, _) in zip(profiles, cases)]
+    at_bound = bool(np.isclose(value, low, rtol=1e-6) or np.isclose(value, high, rtol=1e-6))
     return NonlocalFit(model, name, value, error, float(np.sqrt(np.mean(residuals ** 2))), n,
-                       float(g), comparisons)
+                       float(g), at_bound, comparisons)

@@ -109,11 +109,12 @@ def measure_noise_floor(profile: pd.DataFrame | Measured) -> tuple[float, str]:
       median.
     * ``"sign"``: in a steady flow the shear rate has the sign of the shear stress everywhere
       (the dissipation is positive), so a strip whose ``shear_rate`` has the other sign than
-      ``sigma_xy`` (relative to the run's dominant convention) measures nothing but noise. With
-      at least 3 such strips, the noise sd is the RMS of their I and the floor is FLOOR_SIGMAS
-      times it. This is the velocity noise of the slowest strips over the sampling window,
+      ``sigma_xy`` (relative to the run's dominant convention) measures nothing but noise. The
+      noise sd is the RMS of their I (a rough estimate when they are few) and the floor is
+      FLOOR_SIGMAS times it. This is the velocity noise of the slowest strips over the sampling window,
       i.e. the accumulated shear strain the window cannot resolve.
-    * ``"default"``: neither is available (a synthetic profile); :data:`DEFAULT_FLOOR`.
+    * ``"default"``: neither is available, or no strip shears against the stress (a synthetic
+      profile): :data:`DEFAULT_FLOOR`.
     """
     m = profile if isinstance(profile, Measured) else measured(profile)
     data, use = m.data, m.usable
@@ -128,7 +129,7 @@ def measure_noise_floor(profile: pd.DataFrame | Measured) -> tuple[float, str]:
         weight = np.where(use, m.I, 0.0)
         convention = np.sign(np.sum(weight * product))
         wrong = use & (product == -convention) & (convention != 0)
-        if wrong.sum() >= 3:
+        if wrong.any():
             return FLOOR_SIGMAS * float(np.sqrt(np.mean(m.I[wrong] ** 2))), "sign"
     return DEFAULT_FLOOR, "default"
 
