@@ -400,7 +400,7 @@ def section_rheology(sweep: pd.DataFrame):
     report lines and the law of the form the runs support (over the range run)."""
     from .continuum.rheology import select_rheology
 
-    ranges = {"paper's range (5e-4 < I <= 0.1)": (5e-4, 0.1), "range run": (0.0, np.inf)}
+    ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": (5e-4, 0.1), "range run": (0.0, np.inf)}
     rows, chosen, fitted_law = [], {}, None
     for name, I_range in ranges.items():
         try:

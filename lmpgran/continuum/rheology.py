@@ -166,22 +166,23 @@ def fit_rheology(I, mu=None, sigma=None, *, form: str = "line", I_range=(0.0, np
     list of runs (mappings or objects with ``I``, ``mu`` and optionally ``mu_err``).
     ``sigma`` (standard errors of mu) makes the fit weighted and the errors absolute; without it
     the errors are scaled by the scatter of the residuals, as in ``scipy.optimize.curve_fit``.
-    Only runs with ``I_range[0] < I <= I_range[1]`` are fitted (``min_I`` is the lower end, kept
-    for the line fit's old keyword); runs with I = 0 never flow and are always left out.
+    Only runs with ``I_range[0] <= I <= I_range[1]`` are fitted, and with I > ``min_I`` when it
+    is given; runs with I = 0 never flow and are always left out.
     """
     if form not in FORMS:
         raise InputError(f"form: {form!r} not allowed; choose from {list(FORMS)}")
     law_class, names, model = FORMS[form]
     I, mu, sigma = _points(I, mu, sigma)
-    low, high = (float(min_I), np.inf) if min_I is not None else map(float, I_range)
+    low, high = map(float, I_range)
     if not low < high:
         raise InputError(f"I_range must be (low, high) with low < high, got ({low}, {high})")
-    keep = (I > max(low, 0.0)) & (I <= high)
+    low_I = max(0.0, float(min_I) if min_I is not None else 0.0)
+    keep = (I > low_I) & (I >= low) & (I <= high)
     n = int(keep.sum())
     needed = len(names) + (0 if sigma is not None else 1)  # without sigma the scatter needs a spare
     if n < needed:
-        raise InputError(f"I: the {form} form needs at least {needed} runs with {low:g} < I <= "
-                         f"{high:g}, got {n}")
+        raise InputError(f"I: the {form} form needs at least {needed} runs with I > {low_I:g} and "
+                         f"{low:g} <= I <= {high:g}, got {n}")
     x, y = I[keep], mu[keep]
     s = None if sigma is None else sigma[keep]
     p0, bounds = _start(form, x, y)
