@@ -123,6 +123,14 @@ def test_size_pdf_is_normalised_on_whole_sizes():
     assert pdf[0] * (first_edge_hi - 1.1 * np.sqrt(2.5)) == pytest.approx(share)
 
 
+def test_size_fit_error_bars_cover_the_truth_at_the_nominal_rate():
+    """120 samples of 3000 clusters: β and ℓc within 1σ of the truth 68% of the time
+    (binomial sd 4.3%, so 3 sd is 55%-81%)."""
+    fits = [fit_size_distribution(_sample_sizes(1.3, 6.0, 3000, seed=100 + s)) for s in range(120)]
+    assert 0.55 < np.mean([abs(f.beta - 1.3) < f.beta_err for f in fits]) < 0.81
+    assert 0.55 < np.mean([abs(f.cutoff - 6.0) < f.cutoff_err for f in fits]) < 0.81
+
+
 def test_size_fit_above_a_minimum_size_recovers_a_steeper_law():
     lengths = _sample_sizes(beta=2.0, cutoff=15.0, count=20000, seed=3)
     fit = fit_size_distribution(lengths, min_grains=6)
