@@ -13,7 +13,7 @@ from ..stats import statistical_inefficiency
 from .compare import Comparison, compare, log_errors, measure_noise_floor, measured
 from .models import DEFAULT_LAW, MODELS
 
-#: model -> the parameter fitted, its keyword in the model function and the paper's value.
+#: model -> (the keyword of the fitted parameter in the model function, the paper's value).
 PARAMETERS = {"cooperative": ("A", 0.41), "cluster": ("k", 1.0)}
 
 
