@@ -436,9 +436,10 @@ def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> 
         rows.append({"I": row["I"], "⟨ℓ⟩_w (grain-weighted)": _estimate(row["ell_grain"], row["ell_grain_err"]),
                      "⟨ℓ⟩ per cluster": _estimate(row["ell_cluster"], row["ell_cluster_err"]),
                      "β": _estimate(f.beta, f.beta_err) if f else "-",
-                     "ℓc": _estimate(f.cutoff, f.cutoff_err) if f else "-",
+                     "ℓc": "-" if not f else _estimate(f.cutoff, f.cutoff_err) if f.cutoff_err < f.cutoff
+                     else "unresolved (no cutoff within the data)",
                      "clusters": f.clusters if f else 0})
-        if f and np.isfinite(f.cutoff_err) and f.cutoff_err > 0:
+        if f and f.cutoff_err < f.cutoff:  # resolved: distinguishable from no cutoff at all
             cutoffs.append((row["I"], f.cutoff, f.cutoff_err))
     lines = ["", "## Cluster-size statistics", "",
              "P(ℓ) ∝ ℓ^−β exp(−ℓ/ℓc) fitted by maximum likelihood on all clusters (n ≥ 3 grains); ⟨ℓ⟩ error "
@@ -450,7 +451,7 @@ def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> 
         lines[-1] += (f" α from ℓc ∝ I^−α (weighted by the ℓc error bars): "
                       f"{_estimate(alpha_c.alpha, alpha_c.alpha_err)}, χ²/dof = {alpha_c.chi2_dof:.2g}.")
     else:
-        lines[-1] += " α from ℓc: fewer than two runs with a resolved cutoff."
+        lines[-1] += " α from ℓc: fewer than two runs with a resolved cutoff (error bar below ℓc)."
     return lines
 
 

@@ -215,3 +215,14 @@ def test_mean_length_error_bar_is_the_correlated_one_of_the_snapshot_series():
     want = estimate((n**1.5 + (40 - n) ** 1.5) / 40, warn=False)
     assert got.mean == pytest.approx(want.mean, rel=1e-12)
     assert got.error == pytest.approx(want.error, rel=1e-9) and got.inefficiency > 2
+
+
+def test_size_fit_of_a_pure_power_law_finds_no_cutoff():
+    """No cutoff (ℓc = 1e9): 1/ℓc is consistent with 0 within 3σ, β is recovered, and a
+    likelihood that is flat in ℓc reports an infinite error, not the 0 of a pseudo-inverse."""
+    lengths = _sample_sizes(beta=2.5, cutoff=1e9, count=5000, seed=9)
+    fit = fit_size_distribution(lengths)
+    assert 1 / fit.cutoff < 3 * fit.cutoff_err / fit.cutoff**2
+    assert abs(fit.beta - 2.5) < 3 * fit.beta_err
+    steep = fit_size_distribution(_sample_sizes(beta=3.7, cutoff=1e9, count=5000, seed=2))
+    assert steep.cutoff_err == np.inf or 1 / steep.cutoff < 3 * steep.cutoff_err / steep.cutoff**2

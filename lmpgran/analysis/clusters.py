@@ -230,7 +230,9 @@ def fit_size_distribution(lengths, diameter: float = 1.0,
     fit is on the discrete law P(n) ∝ ℓ^−β · exp(−ℓ/ℓc) · dℓ/dn ∝ ℓ^−(β+1) · exp(−ℓ/ℓc),
     normalised over n ≥ ``min_grains``. Errors are from the inverse Hessian of the
     log-likelihood, which treats clusters as independent; clusters of consecutive snapshots
-    that share grains make them a lower bound.
+    that share grains make them a lower bound. When the data do not bound ℓc (ℓc beyond
+    100 ℓmax, or a flat likelihood: a pure power law) ``cutoff_err`` is inf and ``beta_err``
+    is the error at that ℓc.
     """
     if int(min_grains) != min_grains or min_grains < MIN_CLUSTER_GRAINS:
         raise InputError(f"min_grains must be an integer >= {MIN_CLUSTER_GRAINS}, got {min_grains}")
@@ -262,8 +264,14 @@ def fit_size_distribution(lengths, diameter: float = 1.0,
     start = np.array([1.0, np.log(max(np.mean(ell_obs), diameter))])
     best = optimize.minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-8, "maxiter": 4000})
     hessian = _hessian(nll, best.x)
-    cov = np.linalg.pinv(hessian)
     beta, cutoff = best.x[0], np.exp(best.x[1])
+    # A cutoff far beyond the largest cluster leaves the likelihood flat in ln ℓc: the data do
+    # not bound it, and its error is infinite (a pseudo-inverse would report 0).
+    flat = cutoff > 100 * ell_obs.max() or np.linalg.eigvalsh(hessian).min() <= 1e-9 * np.abs(hessian).max()
+    if flat:
+        beta_err = 1.0 / np.sqrt(hessian[0, 0]) if hessian[0, 0] > 0 else np.inf
+        return SizeFit(float(beta), float(beta_err), float(cutoff), float("inf"), int(n.size))
+    cov = np.linalg.inv(hessian)
     return SizeFit(float(beta), float(np.sqrt(cov[0, 0])), float(cutoff),
                    float(cutoff * np.sqrt(cov[1, 1])), int(n.size))
 
