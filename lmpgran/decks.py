@@ -34,9 +34,16 @@ CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 
 #: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
 SKIN = 0.3
-#: Pressure-control gain and rate cap of fix deform/pressure (gain 1 holds Pyy within 0.5%).
+#: Pressure-control gain of fix deform/pressure (gain 1 holds Pyy within 0.5%; a time rate, as
+#: the stress relaxes on the contact time scale, whatever the shear rate).
 SHEAR_GAIN = 1.0
-SHEAR_MAX_RATE = 0.01
+#: Cap on the box-height strain rate |eps_yy| of plane shear, per unit shear rate: the height
+#: never changes faster than the shear, at any I (a fixed cap of 0.01 let it change 20 times
+#: faster than the shear at I = 5e-4). A tenth of the shear rate is too tight: at I = 5e-4 the
+#: box could not follow a compaction event and the packing lost its pressure.
+SHEAR_MAX_RATE_PER_SHEAR_RATE = 1.0
+#: Pressure control of the isotropic compression that prepares a packing.
+COMPRESS_GAIN = 1.0
 COMPRESS_MAX_RATE = 0.01
 #: Viscous drag (per unit velocity) while preparing a packing: decay time ~ m/drag ~ 8.
 SETTLE_DRAG = 0.1
@@ -107,7 +114,7 @@ def _plane_shear_context(scene: PlaneShear) -> dict:
         profile_every=scene.profile_every,
         strips=scene.strips,
         gain=SHEAR_GAIN,
-        max_rate=SHEAR_MAX_RATE,
+        max_rate=SHEAR_MAX_RATE_PER_SHEAR_RATE * scene.rate,
     )
 
 
@@ -115,9 +122,10 @@ def _wall_context(scene: ShearWithGravity | Poiseuille) -> dict:
     layout = wall_layout(scene)
     return dict(
         layout=layout,
-        # Each top-wall grain's share of the wall's total push -P_w * L_x.
-        push=-scene.wall_pressure * scene.width / layout.top_grains,
+        # The top wall's total push -P_w * L_x, and its mass as one rigid body.
+        push=-scene.wall_pressure * scene.width,
         wall_grain_mass=scene.material.disc_mass(WALL_GRAIN_DIAMETER),
+        top_wall_mass=layout.top_grains * scene.material.disc_mass(WALL_GRAIN_DIAMETER),
         profile_every=scene.profile_every,
         dump_every=scene.dump_every,
         strip=PROFILE_BIN,
@@ -174,7 +182,7 @@ def render_packing_deck(scene: PlaneShear, *, initial: str, chunk: int) -> str:
         m=scene.material,
         timestep=PACKING_DT_FRACTION * scene.collision_time,
         skin=SKIN,
-        gain=SHEAR_GAIN,
+        gain=COMPRESS_GAIN,
         max_rate=COMPRESS_MAX_RATE,
         drag=SETTLE_DRAG,
         fresh=True,

@@ -327,7 +327,9 @@ def test_very_low_inertial_number_holds_the_pressure(tmp_path):
     scene = PlaneShear(grains=200, inertial_number=5e-4, strain=0.02, transient_strain=0.0,
                        thermo_strain=0.001, seed=2)
     result = run(scene, tmp_path / "r", progress=False)  # a short check, not a steady state
-    assert np.abs(result.thermo["Pyy"] - 1.0).max() < 0.02
+    # After the first interval (strain 1e-3, Pyy 0.95 while the height, capped at the shear
+    # rate, catches up with the start of the shear).
+    assert np.abs(result.thermo["Pyy"].iloc[1:] - 1.0).max() < 0.02
     assert result.inertial_number.mean == pytest.approx(5e-4, rel=0.01)
 
 
@@ -340,7 +342,7 @@ def high_inertial_number(tmp_path_factory):
 
 
 def test_high_inertial_number_is_stable_at_the_pressure(high_inertial_number):
-    # The box dilates at a capped rate (decks.SHEAR_MAX_RATE), so at I = 0.3 the start-up
+    # The box dilates at a capped rate (decks.SHEAR_MAX_RATE_PER_SHEAR_RATE), so at I = 0.3 the start-up
     # overpressure lasts about three strains; the steady window starts after it.
     _, result = high_inertial_number
     pyy = result.steady["Pyy"]

@@ -20,7 +20,7 @@ from lmpgran.cli import main
 from lmpgran.decks import render_deck
 from lmpgran.engine import prepare_run_directory, resume, run
 from lmpgran.errors import InputError
-from lmpgran.lammps_env import lmp_executable
+from lmpgran.lammps_env import lammps_module, lmp_executable
 from lmpgran.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
 from lmpgran.profiles import PROFILES_FILE, read_strips
 from lmpgran.scenes import PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
@@ -165,12 +165,13 @@ def test_wall_decks_carry_walls_and_gravity_plane_shear_neither():
     psg, pf = render_deck(TINY["psg"]).text, render_deck(TINY["pf"]).text
     shear = render_deck(PlaneShear(grains=200)).text
     for text in (psg, pf):
-        assert "boundary        p f p" in text and "aveforce" in text and "setforce 0.0 NULL 0.0" in text
+        assert "boundary        p f p" in text and "setforce 0.0 v_wall_force 0.0" in text
+        assert "fix             frozen bottom freeze" in text
         assert "neigh_modify    exclude type 2 2" in text and "deform" not in text
     assert "fix             weight flow gravity" in psg and "vector 0 -1 0" in psg
     assert "fix             weight flow gravity" in pf and "vector 1 0 0" in pf
     assert "velocity        top set 0.5 0.0 0.0" in psg and "velocity        top set" not in pf
-    for word in ("gravity", "aveforce", "wall", "boundary        p f p", "ave/chunk"):
+    for word in ("gravity", "setforce", "freeze", "wall", "boundary        p f p", "ave/chunk"):
         assert word not in shear
 
 
@@ -336,3 +337,60 @@ def test_profiles_frame_and_recording_target(request, name):
     assert recording["slowest_layer_strain"] == pytest.approx(flow["strain"].min())
     assert recording["met"] == bool((flow["strain"] >= 5.0).all())
     assert (p["reported"] == (p["flow"] & (p["strain"] >= 5.0))).all()
+
+
+# ---- Restitution against the walls ----------------------------------------------------------
+
+DROP_SCENE = ShearWithGravity(height=10, wall_velocity=0.5, time=6, seed=3)
+DROP_SPEED = 0.1
+
+
+def drop_gaps(dt):
+    """Start gaps (in d) at four phases of the contact onset within a step of ``dt``."""
+    return [0.005 + k / 4 * DROP_SPEED * dt for k in range(4)]
+
+
+def _drop(wall, gap, dt, workdir):
+    """e of one grain (d = 1) dropped at DROP_SPEED onto the apex of a grain of ``wall`` in the
+    real PSG deck, at timestep ``dt`` (gravity and the wall push left out, the top wall at rest)."""
+    scene = DROP_SCENE
+    layout = wall_layout(scene)
+    prepare_run_directory(scene, workdir)
+    lmp = lammps_module().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        lmp.commands_string(render_deck(scene, packing=str(workdir / "packing.data")).setup)
+        first, last = layout.bottom_grains + 1, layout.bottom_grains + scene.flow_grains
+        target = 1 if wall == "bottom" else last + 2  # a grain of that wall (LAMMPS ids from 1)
+        side = 1 if wall == "bottom" else -1  # the dropped grain starts above the bottom wall
+        x, line = layout.positions[target - 1]
+        y = line + side * (layout.diameters[target - 1] / 2 + 0.5 + gap)
+        lmp.commands_string(f"""
+unfix weight
+variable wall_force equal c_top_force[2]
+group others id {first + 1}:{last}
+delete_atoms group others
+set atom {first} diameter 1.0 x {x} y {y}
+set atom {first} density/disc 1.0
+velocity top set 0 0 0
+velocity flow set 0 {-side * DROP_SPEED} 0
+variable relative equal vcm(flow,y)-vcm(top,y)*{int(wall == 'top')}
+timestep {dt}
+run {round(0.3 / dt)}
+""")
+        return -lmp.extract_variable("relative") / (-side * DROP_SPEED)
+    finally:
+        lmp.close()
+
+
+@pytest.mark.lammps
+@pytest.mark.parametrize("wall", ["bottom", "top"])
+def test_restitution_against_each_wall_is_e(wall, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the deck's output files
+    # Bottom: frozen, so pair granular damps by the grain's mass. Top: each wall grain carries
+    # the body's mass and force. Damping by the wall grain's own mass gave 0.536 and 0.527.
+    e = np.array([_drop(wall, gap, dt, tmp_path / f"{dt:g}-{gap:g}")
+                  for dt in (DROP_SCENE.timestep, DROP_SCENE.timestep / 2) for gap in drop_gaps(dt)])
+    # The timestep's error on e: its scatter over onset phases and between dt and dt/2.
+    timestep_error = np.abs(e - e.mean()).max()
+    assert timestep_error < 0.01
+    assert e.mean() == pytest.approx(0.5, abs=timestep_error)
