@@ -126,6 +126,9 @@ def _wall_context(scene: ShearWithGravity | Poiseuille) -> dict:
         push=-scene.wall_pressure * scene.width,
         wall_grain_mass=scene.material.disc_mass(WALL_GRAIN_DIAMETER),
         top_wall_mass=layout.top_grains * scene.material.disc_mass(WALL_GRAIN_DIAMETER),
+        # Gravity per unit mass (x, y): along +x in PF, along -y in PSG.
+        gravity_x=scene.gravity if isinstance(scene, Poiseuille) else 0.0,
+        gravity_y=0.0 if isinstance(scene, Poiseuille) else -scene.gravity,
         profile_every=scene.profile_every,
         dump_every=scene.dump_every,
         strip=PROFILE_BIN,

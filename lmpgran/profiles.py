@@ -8,20 +8,28 @@ The deck writes two files:
     contact forces on each wall (``WALL_THERMO_COLUMNS``).
 ``profiles.dat``
     ``fix ave/chunk`` blocks (each the average over ``profile_every`` steps) of sums over the
-    grains centred in each fine bin (0.1d): disc area, mass, x momentum and per-atom stress
-    (``compute stress/atom``, a stress times area, with the kinetic part about the strip's mean
-    velocity).
+    grains centred in each fine bin (0.1d): disc area, mass, flowing-grain mass, x momentum,
+    the per-atom stress's xx part (``compute stress/atom``, a stress times area), its kinetic
+    yy and xy parts alone (velocities about the strip's mean), and the grains' contact forces.
 
-Each fine bin is spread over a disc of diameter d about it (the mean grain), then the fine bins
-are summed into the paper's 0.5d strips. Counting each grain whole in the strip of its centre
-aliases the layering near walls (period ~d) into a strip-to-strip zigzag of 30% and more; the
-spread profile is close to the true area fraction and keeps every sum (area, mass, momentum,
-stress) exactly.
+sigma_yy and sigma_xy obey the momentum balance exactly, next to the walls too: across a plane
+y the grains above are pushed by the contacts of everything centred below it, so the contact
+part is sigma_ya(y) = -(sum of the contact forces f_a on the grains and wall centred below y) / L_x
+(the method of planes), to which the kinetic flux sum m v_y v_a / (L_x h) of the strip adds.
+Each strip's value is the mean over the planes inside it. The per-atom virial binned at grain
+centres does not: it puts half of every contact at each centre, so a flowing grain against a
+wall grain of twice its size carries half of a branch 1.5d long where a third of it lies in its
+strip. sigma_xx has no such balance; it is the per-atom stress, each fine bin spread over a disc
+of diameter d about it (the mean grain) before the fine bins are summed into the paper's 0.5d
+strips. Counting each grain whole in the strip of its centre aliases the layering near walls
+(period ~d) into a strip-to-strip zigzag of 30% and more; the spread profile is close to the true
+area fraction and keeps every sum (area, mass, momentum, stress) exactly.
 
 Steadiness is detected, not assumed: the run is steady from the first block of thermo rows
 after which the block means of ``vx`` and of the gap all stay within tolerance of their final
 values (see :func:`detect_steady`). Profiles are the average of the profile blocks inside that
-window. Stresses follow the pressure-tensor sign (compressive positive): sigma_ab =
+window; each stress has an error bar from its series of blocks (:func:`lmpgran.stats.estimate`).
+Stresses follow the pressure-tensor sign (compressive positive): sigma_ab =
 -(sum of per-atom stress_ab) / (L_x * 0.5d), so the steady momentum balance reads
 d sigma_yy/dy = -phi rho g (shear with gravity, gravity along -y) and d sigma_xy/dy = +phi rho g
 (Poiseuille, gravity along +x).
@@ -35,14 +43,18 @@ import numpy as np
 import pandas as pd
 
 from .scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from .stats import estimate
 from .thermo import Estimate, block_average, replace_text
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
 STRIPS_FILE = "profiles.dat"
 PROFILES_FILE = "profiles.parquet"
-STRIP_COLUMNS = ["bin", "y_box", "count", "area", "mass", "px", "s_xx", "s_yy", "s_xy"]
-SUMMED_COLUMNS = ["area", "mass", "px", "s_xx", "s_yy", "s_xy"]
+STRIP_COLUMNS = ["bin", "y_box", "count", "area", "mass", "flow_mass", "px", "s_xx", "k_yy", "k_xy",
+                 "f_x", "f_y"]
+#: Bin sums spread over a disc of diameter d, and those kept where the grain centres are.
+SPREAD_COLUMNS = ["area", "mass", "px", "s_xx"]
+CENTRED_COLUMNS = ["flow_mass", "k_yy", "k_xy", "f_x", "f_y"]
 
 #: Steady-state test: the thermo series is cut into DETECTION_BLOCKS blocks; the last
 #: REFERENCE_BLOCKS give the steady value and its block-to-block noise. A block is steady if its
@@ -167,15 +179,41 @@ def truncate_strips(path: Path, last_step: int) -> None:
     replace_text(path, "".join(kept))
 
 
+def below_planes(fine_sums: np.ndarray) -> np.ndarray:
+    """Per 0.5d strip, the mean over the planes inside it of the sum of ``fine_sums`` (per fine
+    bin, along the last axis) over the bins below the plane, taking the grains of each fine bin
+    as spread evenly across it."""
+    below = np.cumsum(fine_sums, axis=-1)
+    within = below - fine_sums / 2  # at the middle of each fine bin
+    return within.reshape(*within.shape[:-1], -1, PROFILE_SUBSTRIPS).mean(-1)
+
+
+def strip_stresses(scene, fine: pd.DataFrame) -> dict[str, np.ndarray]:
+    """sigma_xx, sigma_yy, sigma_xy (compressive positive) per strip from per-fine-bin sums
+    (columns of STRIP_COLUMNS, one row per fine bin from the bottom of the box)."""
+    strip_area = scene.width * PROFILE_BIN
+    kernel = disc_kernel(PROFILE_BIN / PROFILE_SUBSTRIPS)
+    spread_xx = np.convolve(fine["s_xx"].to_numpy(), kernel, mode="same")
+    out = {"sigma_xx": -spread_xx.reshape(-1, PROFILE_SUBSTRIPS).sum(1) / strip_area}
+    for a, kinetic in (("y", "k_yy"), ("x", "k_xy")):
+        contact = -below_planes(fine[f"f_{a}"].to_numpy()) / scene.width
+        flux = -fine[kinetic].to_numpy().reshape(-1, PROFILE_SUBSTRIPS).sum(1) / strip_area
+        out[f"sigma_{'yy' if a == 'y' else 'xy'}"] = contact + flux
+    return out
+
+
 def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
     """Profiles averaged over the profile blocks lying wholly inside the steady window.
 
     ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
     bottom wall's centre line), ``phi``, ``vx``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy`` (compressive
-    positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
-    ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
-    grains' mean radius) and ``reported`` (a flowing strip that met the recording target
-    ``scene.record_strain``). ``attrs`` hold the number of blocks and the window time.
+    positive; ``P`` = ``sigma_yy``) and their error bars ``*_err`` over the blocks, ``mu`` =
+    |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy, ``I`` = |shear_rate| d / sqrt(sigma_yy/rho),
+    ``strain`` (accumulated over the window), ``in_roughness`` (the strip reaches within the
+    largest wall-grain radius of a wall's centre line, where walls and grains share the space),
+    ``flow`` (strip clear of the wall grains' mean radius) and ``reported`` (a flowing strip out
+    of the roughness that met the recording target ``scene.record_strain``). ``attrs`` hold the
+    number of blocks and the window time.
     """
     first_step = window.from_time / scene.timestep + scene.profile_every - 1e-6
     inside = strips[strips["step"] >= first_step]
@@ -184,30 +222,39 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
     blocks = int(inside["step"].nunique())
     window_time = blocks * scene.profile_every * scene.timestep
     layout = wall_layout(scene)
-    fine = layout.strips * PROFILE_SUBSTRIPS
-    mean = inside.groupby("bin", sort=True)[["count", *SUMMED_COLUMNS]].mean()
-    mean = mean.reindex(np.arange(1, fine + 1), fill_value=0.0)
+    fine_bins = np.arange(1, layout.strips * PROFILE_SUBSTRIPS + 1)
+    summed = ["count", *SPREAD_COLUMNS, *CENTRED_COLUMNS]
+    per_block = [block.set_index("bin")[summed].reindex(fine_bins, fill_value=0.0)
+                 for _, block in inside.groupby("step", sort=True)]
+    mean = sum(per_block) / blocks
     kernel = disc_kernel(PROFILE_BIN / PROFILE_SUBSTRIPS)
     sums = {name: np.convolve(mean[name].to_numpy(), kernel, mode="same").reshape(-1, PROFILE_SUBSTRIPS).sum(1)
-            for name in SUMMED_COLUMNS}
+            for name in SPREAD_COLUMNS}
     strip_area = scene.width * PROFILE_BIN
     out = pd.DataFrame({"y_box": (np.arange(layout.strips) + 0.5) * PROFILE_BIN})
     out["y"] = out["y_box"] - layout.bottom_line
     out["count"] = mean["count"].to_numpy().reshape(-1, PROFILE_SUBSTRIPS).sum(1)
     out["phi"] = sums["area"] / strip_area
+    stresses = strip_stresses(scene, mean)
+    series = [strip_stresses(scene, block) for block in per_block]
     with np.errstate(invalid="ignore", divide="ignore"):
         out["vx"] = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
-        for a in ("xx", "yy", "xy"):
-            out[f"sigma_{a}"] = -sums[f"s_{a}"] / strip_area
+        for name, values in stresses.items():
+            out[name] = values
+            out[f"{name}_err"] = [estimate([s[name][k] for s in series], warn=False).error
+                                  for k in range(layout.strips)]
         out["P"] = out["sigma_yy"]
         out["mu"] = np.abs(out["sigma_xy"]) / out["sigma_yy"]
         out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
         out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
     out["strain"] = np.abs(out["shear_rate"]) * window_time
+    # The wall grains' tops reach up to the largest wall radius from their centre line.
+    reach = WALL_GRAIN_DIAMETER * (1 + scene.material.polydispersity) / 2
+    out["in_roughness"] = (out["y"] - PROFILE_BIN / 2 < reach) | (out["y"] + PROFILE_BIN / 2 > gap - reach)
     # Within a mean wall-grain radius of a wall's centre line a strip is part wall.
     wall_radius = WALL_GRAIN_DIAMETER / 2
     out["flow"] = (out["y"] >= wall_radius) & (out["y"] <= gap - wall_radius)
-    out["reported"] = out["flow"] & (out["strain"] >= scene.record_strain)
+    out["reported"] = out["flow"] & ~out["in_roughness"] & (out["strain"] >= scene.record_strain)
     # Strips beyond the wall rows hold nothing (the box has room for the start's loose layer).
     out = out[(out["y"] >= -wall_radius) & (out["y"] <= gap + wall_radius)].reset_index(drop=True)
     out.attrs.update({"blocks": blocks, "window_time": window_time})
@@ -218,7 +265,7 @@ def recording(scene, profiles: pd.DataFrame | None) -> dict:
     """The paper's recording rule, checked: did every flowing strip shear ``record_strain``?"""
     if profiles is None:
         return {"target_strain": scene.record_strain, "checked": False}
-    flow = profiles[profiles["flow"]]
+    flow = profiles[profiles["flow"] & ~profiles["in_roughness"]]
     slowest = float(flow["strain"].min())
     return {
         "target_strain": scene.record_strain,

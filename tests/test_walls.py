@@ -22,14 +22,16 @@ from lmpgran.engine import prepare_run_directory, resume, run
 from lmpgran.errors import InputError
 from lmpgran.lammps_env import lammps_module, lmp_executable
 from lmpgran.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
-from lmpgran.profiles import PROFILES_FILE, read_strips
-from lmpgran.scenes import PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
+from lmpgran.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
+from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
+from lmpgran.stats import estimate
 from lmpgran.walls import FLOW, wall_layout
 
 #: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
-PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=10, seed=2)
-#: Steady PF: 16d layer, wall shear stress ~0.58 P_w (Table 1's pf-40-a ratio rho g H / P_w).
-PF = Poiseuille(height=16, gravity_number=0.09, time=200, profile_time=10, seed=2)
+PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=2)
+#: Steady PF: 16d layer, wall shear stress ~0.48 P_w (at pf-40-a's 0.58 this thin layer keeps
+#: accelerating through t = 200, and the steady window is not found).
+PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=2)
 #: A few time units of each, for decks, equivalence and resume.
 TINY = {
     "psg": ShearWithGravity(height=10, wall_velocity=0.5, time=6, thermo_time=0.5, profile_time=1,
@@ -46,10 +48,6 @@ def windows(profiles, width=2.0, clearance=1.5):
     per = round(width / 0.5)
     n = len(inner) // per * per
     return inner.iloc[:n].groupby(np.arange(n) // per).mean()
-
-
-def slope(table, column):
-    return np.polyfit(table["y"], table[column], 1)[0]
 
 
 # ---- Scenes and presets ---------------------------------------------------------------------
@@ -294,25 +292,106 @@ def test_pf_wall_shear_stress_balances_gravity(pf):
     assert pf.steady["bottom_wall_pressure"].mean == pytest.approx(1.0, rel=0.02)
 
 
+#: The momentum-balance checks average the profile blocks in this many groups: a stress's
+#: departure from the balance over a block is the change of the momentum below the plane over
+#: that block, so consecutive blocks anti-correlate, and longer groups keep the error bar honest.
+BALANCE_GROUPS = 20
+
+
+def balance(result, scene):
+    """Per strip between the walls' centre lines, the series over BALANCE_GROUPS groups of
+    steady profile blocks of sigma_yy and sigma_xy, and of the weight per length of the flowing
+    grains above the strip (the mean over the strip's planes, as for the stresses); and the
+    strips' sigma_yy averaged over all the blocks."""
+    layout = wall_layout(scene)
+    strips = read_strips(result.workdir / "profiles.dat")
+    first = result.record["steady_state"]["from_time"] / scene.timestep + scene.profile_every - 1e-6
+    bins = np.arange(1, layout.strips * PROFILE_SUBSTRIPS + 1)
+    blocks = [b.set_index("bin").reindex(bins, fill_value=0.0)
+              for _, b in strips[strips["step"] >= first].groupby("step")]
+    stresses = [strip_stresses(scene, b) for b in blocks]
+    above = np.array([b["flow_mass"].sum() - below_planes(b["flow_mass"].to_numpy()) for b in blocks])
+    y = (np.arange(layout.strips) + 0.5) * PROFILE_BIN - layout.bottom_line
+    # Every strip whose planes all lie between the wall rows, the roughness included.
+    gap = result.thermo.loc[result.thermo["time"] > result.record["steady_state"]["from_time"], "gap"].min()
+    inside = (y - PROFILE_BIN / 2 >= 0) & (y + PROFILE_BIN / 2 <= gap)
+    def grouped(values):
+        return np.array([g.mean(0) for g in np.array_split(np.asarray(values)[:, inside], BALANCE_GROUPS)])
+    series = {name: grouped([s[name] for s in stresses]) for name in ("sigma_yy", "sigma_xy")}
+    sigma_yy = np.mean([s["sigma_yy"] for s in stresses], axis=0)[inside]
+    return y[inside], series, grouped(above) * scene.gravity / scene.width, sigma_yy
+
+
+def deviation(series, exact, scale):
+    """Per strip: the mean deviation of ``series`` from ``exact`` (a series like it) and its
+    error bar, in units of ``scale``."""
+    errors = [estimate(column, warn=False) for column in (series - exact).T]
+    return np.array([e.mean for e in errors]) / scale, np.array([e.error for e in errors]) / scale
+
+
+def assert_within_2_percent(mean, error):
+    """Every strip's mean deviation is within 2% and resolved: its error bar (0.7-2.4% in these
+    runs, the momentum the grains below a plane gain or lose over the window) is under 3%."""
+    assert np.all(np.abs(mean) < 0.02) and np.all(error < 0.03)
+
+
 @pytest.mark.lammps
-def test_psg_profiles_balance_momentum(psg):
+def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
+    # In every strip from the bottom wall's centre line to the top wall's, within 2%:
+    # sigma_yy(y) = P_w + the weight above y, and sigma_xy is uniform.
+    y, series, weight_above, sigma_yy = balance(psg, PSG)
+    exact = PSG.wall_pressure + weight_above
+    mean, error = deviation(series["sigma_yy"], exact, exact.mean(0))
+    assert_within_2_percent(mean, error)
+    shear = psg.steady["top_wall_shear"]
+    uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
+    mean, error = deviation(series["sigma_xy"], uniform, abs(shear.mean))
+    assert_within_2_percent(mean, error)
+    # ... and it is the shear stress on the top wall.
+    level = estimate(series["sigma_xy"].mean(1), warn=False)
+    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
+    # The table's strips are these, with their error bars.
+    rows = psg.profiles.set_index(psg.profiles["y"].round(6)).loc[np.round(y, 6)]
+    assert np.allclose(rows["sigma_yy"], sigma_yy)
+    assert (rows["sigma_yy_err"] > 0).all() and (rows["sigma_yy_err"] < 0.05 * rows["sigma_yy"]).all()
+
+
+@pytest.mark.lammps
+def test_psg_profiles_are_monotonic_and_dense(psg):
     w = windows(psg.profiles)
-    rho_g_phi = PSG.gravity * w["phi"].mean()
-    assert slope(w, "sigma_yy") == pytest.approx(-rho_g_phi, rel=0.05)
-    assert (w["sigma_xy"] - w["sigma_xy"].mean()).abs().max() < 0.05 * abs(w["sigma_xy"].mean())
-    assert abs(w["sigma_xy"].mean()) == pytest.approx(-psg.steady["top_wall_shear"].mean, rel=0.05)
-    # The top of the layer carries P_w, sigma_yy grows with the weight above.
     assert np.all(np.diff(w["sigma_yy"]) < 0)
     assert np.all(np.diff(w["vx"]) > 0)  # velocity profile monotonic
     assert w["phi"].between(0.7, 0.9).all() and (w["mu"] > 0).all()
 
 
 @pytest.mark.lammps
+def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
+    # In every strip between the walls' centre lines, within 2%:
+    # sigma_xy(y) + the weight above y is uniform (a slope of +phi rho g), in units of the wall
+    # shear stress, and sigma_yy = P_w.
+    y, series, weight_above, _ = balance(pf, PF)
+    shear = pf.steady["top_wall_shear"]
+    carried = series["sigma_xy"] + weight_above
+    uniform = np.repeat(carried.mean(1, keepdims=True), len(y), axis=1)
+    mean, error = deviation(carried, uniform, shear.mean)
+    assert_within_2_percent(mean, error)
+    # ... and that constant is the shear stress on the top wall.
+    level = estimate(carried.mean(1), warn=False)
+    assert abs(level.mean - shear.mean) < max(0.02 * shear.mean, 2 * np.hypot(level.error, shear.error))
+    mean, error = deviation(series["sigma_yy"], np.full_like(weight_above, PF.wall_pressure), PF.wall_pressure)
+    assert_within_2_percent(mean, error)
+
+
+@pytest.mark.lammps
 def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
     w = windows(pf.profiles)
-    rho_g_phi = PF.gravity * w["phi"].mean()
-    assert slope(w, "sigma_xy") == pytest.approx(rho_g_phi, rel=0.05)
-    assert (w["sigma_yy"] - w["sigma_yy"].mean()).abs().max() < 0.05 * w["sigma_yy"].mean()
+    # Away from the walls the slope of sigma_xy is phi rho g with the strips' area fraction:
+    # 1.03 +- 0.02 times it here; within 2%, or 2 error bars where those are wider.
+    y, series, _, _ = balance(pf, PF)
+    inner = (y >= w["y"].min()) & (y <= w["y"].max())
+    slopes = estimate([np.polyfit(y[inner], group[inner], 1)[0] for group in series["sigma_xy"]], warn=False)
+    expected = PF.gravity * w["phi"].mean()
+    assert abs(slopes.mean / expected - 1) < max(0.02, 2 * slopes.error / expected)
     # Velocity symmetric about the mid-plane: compare v_x(y) with v_x(gap - y).
     flow = pf.profiles[pf.profiles["flow"]]
     gap = pf.steady["gap"].mean
@@ -327,16 +406,20 @@ def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
 def test_profiles_frame_and_recording_target(request, name):
     result = request.getfixturevalue(name)
     p = result.profiles
-    for column in ("y", "phi", "vx", "sigma_xx", "sigma_yy", "sigma_xy", "mu", "shear_rate", "I", "strain", "reported"):
+    for column in ("y", "phi", "vx", "sigma_xx", "sigma_yy", "sigma_xy", "sigma_yy_err", "mu", "shear_rate",
+                   "I", "strain", "in_roughness", "reported"):
         assert column in p
-    flow = p[p["flow"]]
+    # The roughness: within the largest wall-grain radius (1.2d) of either wall's centre line.
+    gap = result.steady["gap"].mean
+    assert (p["in_roughness"] == ((p["y"] < 1.45) | (p["y"] > gap - 1.45))).all()
+    flow = p[p["flow"] & ~p["in_roughness"]]
     assert np.allclose(flow["mu"], np.abs(flow["sigma_xy"]) / flow["sigma_yy"])
     assert np.allclose(flow["I"], np.abs(flow["shear_rate"]) / np.sqrt(flow["sigma_yy"]), equal_nan=True)
     recording = result.record["recording"]
     assert recording["checked"] and recording["target_strain"] == 5.0
     assert recording["slowest_layer_strain"] == pytest.approx(flow["strain"].min())
     assert recording["met"] == bool((flow["strain"] >= 5.0).all())
-    assert (p["reported"] == (p["flow"] & (p["strain"] >= 5.0))).all()
+    assert (p["reported"] == (p["flow"] & ~p["in_roughness"] & (p["strain"] >= 5.0))).all()
 
 
 # ---- Restitution against the walls ----------------------------------------------------------
