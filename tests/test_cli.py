@@ -45,7 +45,7 @@ def test_scene_file_with_unknown_key(tmp_path):
 def test_deck_to_stdout(capsys):
     assert main(["deck", "plane-shear", "--I", "0.02", "--grains", "400", "--stdout"]) == 0
     text = capsys.readouterr().out
-    assert "fix             shear all deform/pressure 1 xy erate 0.02" in text
+    assert "fix             shear all deform/pressure 1 xy erate/rescale 0.02 remap v" in text
 
 
 @pytest.mark.lammps

@@ -18,9 +18,9 @@ def _commands(text):
 def test_plane_shear_is_biperiodic_lees_edwards(deck):
     text = deck.text
     assert "boundary        p p p" in text
-    assert "deform/pressure 1 xy erate 0.05 y pressure 1 1 normalize/pressure yes" in text
-    assert "remap v" in text
-    assert "fix_modify      shear temp tdef" in text
+    assert "deform/pressure 1 xy erate/rescale 0.05 remap v" in text
+    assert "nph/sphere y 1 1 1.0 disc dilate all" in text  # the height: affine in y
+    assert "fix_modify      integrate temp tdef" in text and "fix_modify      integrate press stress" in text
     assert "compute         stress all pressure tdef" in text
 
 
