@@ -202,8 +202,9 @@ def test_run_that_reached_its_end_is_finished_not_rerun(tmp_path):
 # ---- the health watch ---------------------------------------------------------------------
 
 def test_oversized_timestep_is_caught_and_named(tmp_path):
+    # dt = 0.5 t_c ran stable for this strain once the height control was affine (nph): 0.6 does not.
     scene = PlaneShear(grains=200, inertial_number=0.02, strain=0.2, transient_strain=0.1, seed=2,
-                       dt_fraction=0.5, allow_unstable=True)
+                       dt_fraction=0.6, allow_unstable=True)
     with pytest.raises(SimulationError, match=r"^timestep too large for E=1000: overlap \d+\.\d\d d "):
         run(scene, tmp_path / "r", progress=False)
     assert not (tmp_path / "r" / "run.json").exists()

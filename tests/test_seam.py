@@ -38,8 +38,8 @@ def test_tilt_rate_is_the_rate_times_the_current_height(steady):
     dtilt -= lx[1:] * np.round(dtilt / lx[1:])  # box flips by one L_x
     assert np.ptp(ly) > 0.01 * ly[0]  # the height does change
     rate = estimate(dtilt / np.diff(time) / (0.5 * (ly[1:] + ly[:-1])))
-    assert rate.error < 0.002 * SCENE.rate
     assert rate.mean == pytest.approx(SCENE.rate, abs=3 * rate.error)
+    assert rate.error < 0.002 * SCENE.rate
 
 
 def test_mean_velocity_profile_has_the_imposed_slope(steady):
