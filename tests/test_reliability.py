@@ -168,7 +168,8 @@ def test_sigkill_mid_run_resumes_to_the_results_of_an_uninterrupted_run(tmp_path
                "--dump-strain", "0.1", "--checkpoint-strain", "0.5", "--seed", "5", "--out", str(workdir),
                "--no-progress")
     wait_for(lambda: (workdir / CHECKPOINTS[0]).exists())
-    time.sleep(0.2)  # well past the checkpoint, mid-chunk
+    # Mid-chunk: a frame past the checkpoint is on disk (a fixed 0.2 s sleep raced the load).
+    wait_for(lambda: max(dump_steps(workdir / "dump.lammpstrj")) > latest_checkpoint(workdir)[1])
     proc.kill()
     proc.communicate()
     assert not (workdir / "run.json").exists() and not (workdir / EXECUTION_RECORD).exists()
