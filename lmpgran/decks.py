@@ -26,14 +26,6 @@ CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx
 
 #: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
 SKIN = 0.3
-#: Pressure-control gain of fix deform/pressure (gain 1 holds Pyy within 0.5%; a time rate, as
-#: the stress relaxes on the contact time scale, whatever the shear rate).
-SHEAR_GAIN = 1.0
-#: Cap on the box-height strain rate |eps_yy| of plane shear, per unit shear rate: the height
-#: never changes faster than the shear, at any I (a fixed cap of 0.01 let it change 20 times
-#: faster than the shear at I = 5e-4). A tenth of the shear rate is too tight: at I = 5e-4 the
-#: box could not follow a compaction event and the packing lost its pressure.
-SHEAR_MAX_RATE_PER_SHEAR_RATE = 1.0
 #: Pressure control of the isotropic compression that prepares a packing.
 COMPRESS_GAIN = 1.0
 COMPRESS_MAX_RATE = 0.01
@@ -114,8 +106,6 @@ def _plane_shear_context(scene: PlaneShear) -> dict:
         dump_every=scene.dump_every,
         profile_every=scene.profile_every,
         strips=scene.strips,
-        gain=SHEAR_GAIN,
-        max_rate=SHEAR_MAX_RATE_PER_SHEAR_RATE * scene.shear_rate_value,
         **_contact_context(scene.contact_every),
     )
 

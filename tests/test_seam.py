@@ -24,7 +24,7 @@ def steady(tmp_path_factory):
     """The dump of the run and its strip profiles past the transient (strips ~2 d wide)."""
     result = run(SCENE, tmp_path_factory.mktemp("seam") / "run", progress=False)
     u = lmpgran.load(result.workdir / "dump.lammpstrj")
-    strain = u.trajectory.steps * u.trajectory.timestep * SCENE.rate
+    strain = u.trajectory.steps * u.trajectory.timestep * SCENE.shear_rate_value
     start = int(np.argmax(strain >= SCENE.transient_strain))
     return u, StripProfiles(u.atoms, width=2.0).run(start=start).results
 
@@ -38,8 +38,8 @@ def test_tilt_rate_is_the_rate_times_the_current_height(steady):
     dtilt -= lx[1:] * np.round(dtilt / lx[1:])  # box flips by one L_x
     assert np.ptp(ly) > 0.01 * ly[0]  # the height does change
     rate = estimate(dtilt / np.diff(time) / (0.5 * (ly[1:] + ly[:-1])))
-    assert rate.mean == pytest.approx(SCENE.rate, abs=3 * rate.error)
-    assert rate.error < 0.002 * SCENE.rate
+    assert rate.mean == pytest.approx(SCENE.shear_rate_value, abs=3 * rate.error)
+    assert rate.error < 0.002 * SCENE.shear_rate_value
 
 
 def test_mean_velocity_profile_has_the_imposed_slope(steady):
@@ -48,11 +48,11 @@ def test_mean_velocity_profile_has_the_imposed_slope(steady):
     vx = profiles.per_frame["vx"]
     y = (np.arange(vx.shape[1]) + 0.5) / vx.shape[1]
     slope = estimate(np.polyfit(y, vx.T, 1)[0] / profiles.heights)
-    assert slope.error < 0.02 * SCENE.rate
-    assert slope.mean == pytest.approx(SCENE.rate, abs=3 * slope.error)
+    assert slope.error < 0.02 * SCENE.shear_rate_value
+    assert slope.mean == pytest.approx(SCENE.shear_rate_value, abs=3 * slope.error)
 
 
-@pytest.mark.parametrize("quantity, resolution", [("F_xy", 0.15 * SCENE.rate), ("phi", 0.01)])
+@pytest.mark.parametrize("quantity, resolution", [("F_xy", 0.15 * SCENE.shear_rate_value), ("phi", 0.01)])
 def test_seam_strips_are_like_the_bulk(steady, quantity, resolution):
     # Frame by frame, the two strips at the seam against the mean of the others.
     values = steady[1].per_frame[quantity]
