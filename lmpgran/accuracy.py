@@ -19,7 +19,7 @@ import pandas as pd
 
 from .engine import RunResult, run
 from .scenes import Material, PlaneShear
-from .thermo import block_average
+from .stats import estimate
 
 
 @dataclass(frozen=True)
@@ -58,10 +58,6 @@ FULL = AccuracyPreset(
 )
 
 
-def _transient(strain: float) -> float:
-    return min(1.0, strain / 4)
-
-
 def _row(result: RunResult, **knob) -> dict:
     rec = result.record
     return {
@@ -95,7 +91,7 @@ def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
         strain = preset.strain[inertial]
         for fraction in (*preset.timestep_fractions, preset.reference_fraction):
             scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
-                               transient_strain=_transient(strain), dt_fraction=fraction,
+                               dt_fraction=fraction,
                                checkpoint_strain=strain)
             result = run(scene, out / f"timestep-I{inertial:g}-tc{1 / fraction:.0f}", resume=True,
                          ranks=ranks, progress=progress)
@@ -114,7 +110,7 @@ def contact_law_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int =
         strain = preset.contact_strain if inertial >= 0.05 else preset.strain[inertial]
         for law in ("granular", "hooke/history"):
             scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
-                               transient_strain=_transient(strain), checkpoint_strain=strain,
+                               checkpoint_strain=strain,
                                material=Material(contact_law=law))
             result = run(scene, out / f"contact-I{inertial:g}-{law.replace('/', '-')}", resume=True,
                          ranks=ranks, progress=progress)
@@ -130,7 +126,7 @@ def size_runs(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, prog
     results = []
     for grains in preset.sizes:
         scene = PlaneShear(grains=grains, inertial_number=0.1, strain=preset.size_strain,
-                           transient_strain=_transient(preset.size_strain), dump_strain=dump_strain,
+                           dump_strain=dump_strain,
                            checkpoint_strain=preset.size_strain)
         results.append(run(scene, out / f"size-N{grains}", resume=True, ranks=ranks, progress=progress))
     return results
@@ -149,17 +145,17 @@ def sampling_study(result: RunResult, fractions=(1 / 8, 1 / 4, 1 / 2, 1.0)) -> p
     Each window is the last part of the steady span, so that a slow approach to steady state
     shows up as a drift of the mean between windows rather than hiding in the shortest one.
     """
-    scene = result.record["scene"]
-    steady = result.thermo[result.thermo["strain"] >= scene["transient_strain"]]
-    span = scene["strain"] - scene["transient_strain"]
+    start = result.record["transient"]["strain"]
+    steady = result.thermo[result.thermo["strain"] >= start]
+    span = result.record["scene"]["strain"] - start
     rows = []
     for fraction in fractions:
         window = steady.iloc[-max(2, int(round(len(steady) * fraction))):]
-        mu = block_average(window["mu"].to_numpy())
+        mu = estimate(window["mu"].to_numpy(), warn=False)
         rows.append({"window_strain": span * fraction, "samples": len(window), "mu": mu.mean,
-                     "mu_err": mu.error, "mu_err_rel": mu.error / mu.mean})
+                     "mu_err": mu.error, "mu_err_rel": mu.error / mu.mean, "mu_n_eff": mu.n_eff})
     table = pd.DataFrame(rows)
-    # Independent blocks: the error bar falls as window^-1/2; the fitted exponent checks it.
+    # Beyond the correlation strain the error bar falls as window^-1/2; the fitted exponent checks it.
     slope = np.polyfit(np.log(table["window_strain"]), np.log(table["mu_err"]), 1)[0]
     table.attrs["error_exponent"] = float(slope)
     return table
@@ -170,16 +166,14 @@ def snapshot_study(lengths, steps=(8, 4, 2, 1), per: str = "grain") -> pd.DataFr
 
     ``lengths`` is the per-frame list of cluster lengths (JammedClusters.results.lengths).
     """
-    from .analysis.clusters import mean_length
+    from .analysis.clusters import mean_length_estimate
 
     rows = []
     for k in steps:
         frames = lengths[::k]
-        blocks = np.array_split(np.arange(len(frames)), min(5, len(frames)))
-        means = [mean_length([frames[i] for i in b], per=per) for b in blocks]
-        error = float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
-        rows.append({"snapshots": len(frames), "every": k, "ell": mean_length(frames, per=per),
-                     "ell_err": error})
+        ell = mean_length_estimate(frames, per=per)
+        rows.append({"snapshots": len(frames), "every": k, "ell": ell.mean, "ell_err": ell.error,
+                     "ell_n_eff": ell.n_eff})
     return pd.DataFrame(rows)
 
 

@@ -569,7 +569,7 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
         "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
-        "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
+        "steady": {k: v.to_dict() for k, v in steady.items()},
         **reported,
     }
     if previous.exists():
@@ -586,7 +586,7 @@ def result_of(workdir: str | Path) -> RunResult:
     if not path.exists():
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
     record = json.loads(path.read_text())
-    steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
+    steady = {k: Estimate.from_dict(v) for k, v in record["steady"].items()}
     columns = _recorded_scene(record["scene"], str(path)).thermo_columns
     return RunResult(workdir=workdir, thermo=read_thermo(workdir / THERMO_FILE, columns), steady=steady,
                      record=record, profiles=read_profiles(workdir))

@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 
 from .scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
-from .thermo import Estimate, block_average, replace_text
+from .stats import Estimate, estimate, mean_over_time
+from .thermo import replace_text
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
@@ -167,6 +168,24 @@ def truncate_strips(path: Path, last_step: int) -> None:
     replace_text(path, "".join(kept))
 
 
+def _per_block(inside: pd.DataFrame, column: str, bins: int) -> np.ndarray:
+    """A (blocks, bins) array of one per-bin column, bins numbered 1..bins (missing ones 0)."""
+    table = inside.pivot_table(index="step", columns="bin", values=column, aggfunc="first")
+    return table.reindex(columns=np.arange(1, bins + 1), fill_value=0.0).fillna(0.0).to_numpy()
+
+
+def _with_errors(out: pd.DataFrame, name: str, series: np.ndarray, value=None) -> None:
+    """Columns ``name`` and ``name_err``: per-strip time means of a (blocks, strips) series,
+    with the correlated error of each strip's own series (:func:`lmpgran.stats.mean_over_time`).
+
+    ``value`` replaces the mean for a ratio (or gradient) better taken of the mean sums than
+    averaged block by block; the error of the block series is its error to first order.
+    """
+    mean, error, _ = mean_over_time(series)
+    out[name] = mean if value is None else value
+    out[f"{name}_err"] = error
+
+
 def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
     """Profiles averaged over the profile blocks lying wholly inside the steady window.
 
@@ -175,7 +194,10 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
     positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
     ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
     grains' mean radius) and ``reported`` (a flowing strip that met the recording target
-    ``scene.record_strain``). ``attrs`` hold the number of blocks and the window time.
+    ``scene.record_strain``). Each measured column ``x`` has its error bar ``x_err``: the strip's
+    block series (one value per profile block) through :func:`lmpgran.stats.mean_over_time`;
+    ``I_err`` propagates the errors of the shear rate and of sigma_yy. ``attrs`` hold the number
+    of blocks and the window time.
     """
     first_step = window.from_time / scene.timestep + scene.profile_every - 1e-6
     inside = strips[strips["step"] >= first_step]
@@ -185,24 +207,34 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
     window_time = blocks * scene.profile_every * scene.timestep
     layout = wall_layout(scene)
     fine = layout.strips * PROFILE_SUBSTRIPS
-    mean = inside.groupby("bin", sort=True)[["count", *SUMMED_COLUMNS]].mean()
-    mean = mean.reindex(np.arange(1, fine + 1), fill_value=0.0)
     kernel = disc_kernel(PROFILE_BIN / PROFILE_SUBSTRIPS)
-    sums = {name: np.convolve(mean[name].to_numpy(), kernel, mode="same").reshape(-1, PROFILE_SUBSTRIPS).sum(1)
-            for name in SUMMED_COLUMNS}
+
+    def spread(name: str) -> np.ndarray:  # (blocks, strips): fine bins spread over a disc, summed
+        per_bin = _per_block(inside, name, fine)
+        smooth = np.apply_along_axis(np.convolve, 1, per_bin, kernel, mode="same")
+        return smooth.reshape(blocks, layout.strips, PROFILE_SUBSTRIPS).sum(2)
+
+    sums = {name: spread(name) for name in SUMMED_COLUMNS}
     strip_area = scene.width * PROFILE_BIN
     out = pd.DataFrame({"y_box": (np.arange(layout.strips) + 0.5) * PROFILE_BIN})
     out["y"] = out["y_box"] - layout.bottom_line
-    out["count"] = mean["count"].to_numpy().reshape(-1, PROFILE_SUBSTRIPS).sum(1)
-    out["phi"] = sums["area"] / strip_area
+    out["count"] = _per_block(inside, "count", fine).mean(0).reshape(-1, PROFILE_SUBSTRIPS).sum(1)
+    _with_errors(out, "phi", sums["area"] / strip_area)
+    y = out["y"].to_numpy()
+    total = {name: sums[name].mean(0) for name in SUMMED_COLUMNS}
     with np.errstate(invalid="ignore", divide="ignore"):
-        out["vx"] = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
+        vx = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
+        _with_errors(out, "vx", vx, np.where(total["mass"] > 0, total["px"] / total["mass"], np.nan))
         for a in ("xx", "yy", "xy"):
-            out[f"sigma_{a}"] = -sums[f"s_{a}"] / strip_area
-        out["P"] = out["sigma_yy"]
-        out["mu"] = np.abs(out["sigma_xy"]) / out["sigma_yy"]
-        out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
+            _with_errors(out, f"sigma_{a}", -sums[f"s_{a}"] / strip_area)
+        out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
+        # mu and the shear rate of the mean profile: a mean of per-block |ratios| or |rates|
+        # is biased up where the mean is near zero (the centre of a Poiseuille flow).
+        _with_errors(out, "mu", sums["s_xy"] / sums["s_yy"], np.abs(total["s_xy"] / total["s_yy"]))
+        _with_errors(out, "shear_rate", np.gradient(vx, y, axis=1), np.gradient(out["vx"].to_numpy(), y))
         out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
+        scale = np.sqrt(out["sigma_yy"] / scene.material.density)
+        out["I_err"] = np.hypot(out["shear_rate_err"] / scale, 0.5 * out["I"] * out["sigma_yy_err"] / out["sigma_yy"])
     out["strain"] = np.abs(out["shear_rate"]) * window_time
     # Within a mean wall-grain radius of a wall's centre line a strip is part wall.
     wall_radius = WALL_GRAIN_DIAMETER / 2
@@ -246,7 +278,7 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
         "top_wall_shear": steady_rows["Fx_top"] / length,
         "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
     }
-    steady = {name: block_average(values.to_numpy()) for name, values in series.items()}
+    steady = {name: estimate(values.to_numpy(), name=name) for name, values in series.items()}
     extra = {"steady_state": window.as_record(), "profiles": None}
     profiles = None
     strips_path = Path(workdir) / STRIPS_FILE
@@ -275,38 +307,40 @@ def _box_length_x(data_file: Path) -> float:
     raise ValueError(f"{data_file}: no 'xlo xhi' line")
 
 
-def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
-    """Plane-shear stress profiles (Fig. 1c) averaged over the blocks after the transient.
+def shear_profiles(scene, workdir: Path, transient_strain: float) -> pd.DataFrame | None:
+    """Plane-shear stress profiles (Fig. 1c) averaged over the blocks after ``transient_strain``.
 
     Each strip's stress is -(sum of per-atom stress) / (strip area), compressive positive like
     the thermo pressure, with the strip area = count / number density of that block.
     Columns: ``y``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy``, ``P`` = ``sigma_yy``, ``mu`` =
-    -sigma_xy/sigma_yy (the thermo's mu).
+    -sigma_xy/sigma_yy (the thermo's mu), each with ``x_err`` from the strip's block series
+    (:func:`lmpgran.stats.mean_over_time`).
     """
     strips = read_strips(Path(workdir) / STRIPS_FILE, SHEAR_STRIP_COLUMNS)
-    first_step = scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6
+    first_step = scene.steps_for(transient_strain) + scene.profile_every - 1e-6
     inside = strips[(strips["step"] >= first_step) & (strips["count"] > 0)].copy()
     if inside.empty:
         return None
     area = inside["count"] / inside["number_density"]
     for a in ("xx", "yy", "xy"):
         inside[f"sigma_{a}"] = -inside[f"s_{a}"] / area
+    inside["mu"] = -inside["sigma_xy"] / inside["sigma_yy"]
     inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / "packing.data")
-    mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sigma_xx", "sigma_yy", "sigma_xy"]].mean()
+    mean = inside.groupby("bin", sort=True)[["y_reduced", "height"]].mean()
     out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
-    for a in ("sigma_xx", "sigma_yy", "sigma_xy"):
-        out[a] = mean[a].to_numpy()
-    out["P"] = out["sigma_yy"]
-    out["mu"] = -out["sigma_xy"] / out["sigma_yy"]
+    for name in ("sigma_xx", "sigma_yy", "sigma_xy", "mu"):
+        series = inside.pivot_table(index="step", columns="bin", values=name, aggfunc="first")
+        _with_errors(out, name, series.reindex(columns=mean.index).to_numpy())
+    out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
     out.attrs["blocks"] = int(inside["step"].nunique())
     return out
 
 
-def shear_report(scene, workdir: Path) -> dict:
+def shear_report(scene, workdir: Path, transient_strain: float) -> dict:
     """run.json entries of a plane-shear run: its strip profiles file, if it asked for one."""
     if not scene.profile_every or not (Path(workdir) / STRIPS_FILE).exists():
         return {}
-    profiles = shear_profiles(scene, workdir)
+    profiles = shear_profiles(scene, workdir, transient_strain)
     if profiles is None:
         return {"profiles": None}
     tmp = Path(workdir) / f".{PROFILES_FILE}.tmp"

@@ -77,24 +77,29 @@ def profile_run(plan: Plan, out: Path, *, progress: bool):
 
     strain = plan.profile_strain
     scene = PlaneShear(grains=plan.profile_grains, inertial_number=0.01, strain=strain,
-                       transient_strain=min(1.0, strain / 3), profile_strain=strain / 12,
+                       profile_strain=strain / 12,
                        dump_strain=strain / 30, checkpoint_strain=strain / 3)
     return run(scene, out / "fig1-run", resume=True, progress=progress)
 
 
 # ---- analyses -----------------------------------------------------------------------------
 
-def steady_frames(universe, scene: dict) -> np.ndarray:
+def transient_strain(record: dict) -> float:
+    """The strain where a plane-shear run's steady window starts (detected or given)."""
+    return record["transient"]["strain"] if "transient" in record else record["scene"]["transient_strain"]
+
+
+def steady_frames(universe, record: dict) -> np.ndarray:
     """Indices of the snapshots past the run's transient strain."""
-    strain = np.asarray(universe.trajectory.steps) * scene["scene_derived"]["shear_rate"] * scene["timestep"]
-    return np.flatnonzero(strain >= scene["scene"]["transient_strain"])
+    strain = np.asarray(universe.trajectory.steps) * record["scene_derived"]["shear_rate"] * record["timestep"]
+    return np.flatnonzero(strain >= transient_strain(record))
 
 
 def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     """Per plane-shear run: I, mu, phi (with errors) and the jammed-cluster lengths."""
     import json
 
-    from .analysis.clusters import JammedClusters, mean_length
+    from .analysis.clusters import JammedClusters, mean_length_estimate
     from .io import load
 
     rows = []
@@ -103,13 +108,11 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
         universe = load(directory / "dump.lammpstrj")
         frames = steady_frames(universe, record)
         lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-        blocks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
         row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(frames),
                "lengths": lengths}
         for per in ("cluster", "grain"):
-            means = [mean_length([lengths[i] for i in b], per=per) for b in blocks]
-            row[f"ell_{per}"] = mean_length(lengths, per=per)
-            row[f"ell_{per}_err"] = float(np.std(means, ddof=1) / math.sqrt(len(means)))
+            ell = mean_length_estimate(lengths, per=per)
+            row[f"ell_{per}"], row[f"ell_{per}_err"] = ell.mean, ell.error
         for name in ("I", "mu", "phi"):
             row[name] = record["steady"][name]["mean"]
             row[f"{name}_err"] = record["steady"][name]["error"]
@@ -269,13 +272,15 @@ def section_fig1(result, figures: Path) -> list[str]:
     fig, (ax_s, ax_f) = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True, constrained_layout=True)
     for column, label in (("sigma_xx", r"$\sigma_{xx}$"), ("sigma_yy", r"$\sigma_{yy}$"), ("sigma_xy", r"$-\sigma_{xy}$")):
         values = -stress[column] if column == "sigma_xy" else stress[column]
-        ax_s.plot(values, stress["y"], "o-", ms=3, lw=0.8, label=label)
+        ax_s.errorbar(values, stress["y"], xerr=stress[f"{column}_err"], fmt="o-", ms=3, lw=0.8,
+                      capsize=1.5, label=label)
     ax_s.set_xlabel("stress / P")
     ax_s.set_ylabel("y / d")
     ax_s.set_title("(c) stresses", loc="left")
     ax_s.legend()
-    ax_f.plot(kinematics["shear_rate"] / rate, kinematics["y"], "o-", ms=3, lw=0.8, label=r"$F_{xy}/\dot\gamma$")
-    ax_f.plot(kinematics["F_yx"] / rate, kinematics["y"], "s-", ms=3, lw=0.8, label=r"$F_{yx}/\dot\gamma$")
+    for column, fmt, label in (("shear_rate", "o-", r"$F_{xy}/\dot\gamma$"), ("F_yx", "s-", r"$F_{yx}/\dot\gamma$")):
+        ax_f.errorbar(kinematics[column] / rate, kinematics["y"], xerr=kinematics[f"{column}_err"] / rate,
+                      fmt=fmt, ms=3, lw=0.8, capsize=1.5, label=label)
     ax_f.set_xlabel(r"velocity gradient / $\dot\gamma$")
     ax_f.set_title("(d) velocity gradients", loc="left")
     ax_f.legend()
@@ -283,7 +288,7 @@ def section_fig1(result, figures: Path) -> list[str]:
     plt.close(fig)
     scene = result.record["scene"]
     return ["", "## Fig. 1(c–d): plane shear at I = 0.01", "",
-            f"{scene['grains']} grains, strain {scene['strain']:g} (steady after {scene['transient_strain']:g}), "
+            f"{scene['grains']} grains, strain {scene['strain']:g} (steady after {transient_strain(result.record):.3g}), "
             f"strips of about 0.5d averaged over {stress.attrs.get('blocks', '?')} blocks and {len(frames)} snapshots.",
             f"Layer means: σxx = {stress['sigma_xx'].mean():.3f}, σyy = {stress['sigma_yy'].mean():.3f}, "
             f"−σxy = {-stress['sigma_xy'].mean():.3f} (P = 1); F_xy/γ̇ = {kinematics['shear_rate'].mean() / rate:.3f}, "

@@ -188,7 +188,8 @@ class PlaneShear:
     Give either ``inertial_number`` or ``shear_rate``. Strains are shear strains gamma = gamma_dot t.
     ``thermo_strain`` is the interval between thermo samples (each an average over the interval),
     ``dump_strain`` the interval between dumped snapshots (None: no dump), ``transient_strain``
-    the start-up strain excluded from the steady averages, ``profile_strain`` the block length
+    the start-up strain excluded from the steady averages (None: detected on the mu series, see
+    :func:`lmpgran.thermo.steady_state`; the strain used is in run.json's ``transient``), ``profile_strain`` the block length
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     """
 
@@ -197,7 +198,7 @@ class PlaneShear:
     shear_rate: float | None = None
     pressure: float = 1.0
     strain: float = 5.0
-    transient_strain: float = 1.0
+    transient_strain: float | None = None
     thermo_strain: float = 0.02
     dump_strain: float | None = None
     profile_strain: float | None = None
@@ -222,8 +223,9 @@ class PlaneShear:
         else:
             _positive("shear_rate", self.shear_rate)
         _positive("strain", self.strain)
-        t = _number("transient_strain", self.transient_strain)
-        _require("transient_strain", t, 0 <= t < self.strain, f"in [0, strain={self.strain:g})")
+        if self.transient_strain is not None:
+            t = _number("transient_strain", self.transient_strain)
+            _require("transient_strain", t, 0 <= t < self.strain, f"in [0, strain={self.strain:g}) or None (detect)")
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")
@@ -360,18 +362,23 @@ class PlaneShear:
         return packing.key
 
     def steady_report(self, thermo, workdir: Path) -> tuple[dict, dict]:
-        """Steady estimates after the transient strain, and nothing else for run.json."""
+        """Steady estimates after the transient (detected or given), the transient's record and
+        the strip profiles for run.json."""
         from .thermo import steady_state
 
         from .profiles import shear_report
 
-        steady = steady_state(thermo, transient_strain=self.transient_strain, shear_rate=self.rate,
-                              density=self.material.density)
-        return steady, shear_report(self, workdir)
+        steady, transient = steady_state(thermo, transient_strain=self.transient_strain,
+                                         shear_rate=self.rate, density=self.material.density)
+        return steady, {"transient": transient, **shear_report(self, workdir, transient["strain"])}
 
     def summary(self, steady: dict, record: dict) -> str:
+        transient = record.get("transient", {"strain": self.transient_strain, "detected": False})
         return (
-            f"I   = {steady['I']:.4g}   (imposed {self.inertial_number_value:.4g})\n"
+            f"steady after strain {transient['strain']:.3g} "
+            f"({'detected on mu' if transient['detected'] else 'given'})\n"
+            + (f"WARNING: {transient['warning']}\n" if "warning" in transient else "")
+            + f"I   = {steady['I']:.4g}   (imposed {self.inertial_number_value:.4g})\n"
             f"mu  = {steady['mu']:.4g}\n"
             f"phi = {steady['phi']:.4g}\n"
             f"Pyy = {steady['Pyy']:.4g}   Pxx = {steady['Pxx']:.4g}\n"

@@ -113,6 +113,22 @@ def estimate(series, *, warn: bool = True, name: str = "series") -> Estimate:
     return Estimate(float(values.mean()), error, g, n_eff)
 
 
+def ratio_estimate(numerator, denominator, *, warn: bool = True, name: str = "ratio") -> Estimate:
+    """``R = Σ a_t / Σ b_t`` of two equally spaced series (a pooled mean over frames, e.g.
+    ⟨ℓ⟩ = Σ ℓ / Σ 1), with its correlated standard error to first order.
+
+    The error of R is that of the mean of ``z_t = (a_t - R b_t) / mean(b)`` (the linearised
+    ratio), whose g and n_eff the estimate carries.
+    """
+    a = np.asarray(numerator, float).ravel()
+    b = np.asarray(denominator, float).ravel()
+    if a.shape != b.shape:
+        raise ValueError("numerator and denominator must be series of the same length")
+    ratio = float(a.sum() / b.sum())
+    linear = estimate((a - ratio * b) / b.mean(), warn=warn, name=name)
+    return Estimate(ratio, linear.error, linear.inefficiency, linear.n_eff)
+
+
 def estimate_columns(table, columns, *, warn: bool = True) -> dict[str, Estimate]:
     """One :func:`estimate` per column of a table (rows are samples in time)."""
     return {c: estimate(np.asarray(table[c]), warn=warn, name=c) for c in columns}

@@ -1,4 +1,4 @@
-"""Thermo output of a run: reading ``thermo.dat`` and steady-state block averages."""
+"""Thermo output of a run: reading ``thermo.dat`` and its steady-state estimates."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .stats import Estimate
+from .stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate
 
 THERMO_FILE = "thermo.dat"
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
@@ -49,25 +49,34 @@ def replace_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def block_average(values: np.ndarray, blocks: int = 5) -> Estimate:
-    """Mean of ``values`` with the standard error of the means of ``blocks`` equal blocks.
+def steady_state(thermo: pd.DataFrame, *, transient_strain: float | None, shear_rate: float,
+                 density: float = 1.0, diameter: float = 1.0) -> tuple[dict[str, Estimate], dict]:
+    """Steady mu, phi, Pxx, Pyy and I = gamma_dot d / sqrt(Pyy/rho) after the transient, and the
+    transient's record for run.json.
 
-    Blocks longer than the correlation time make the block means independent, which a
-    plain standard error of correlated samples is not.
+    With ``transient_strain=None`` the end of the transient is detected on the mu series
+    (:func:`lmpgran.stats.detect_transient`: the start that maximises the independent samples
+    of the rest). mu is the signal because it is the slowest of the thermo scalars to settle:
+    the start-up packing is isotropic and the shear stress builds up over a strain of order
+    0.1-1, while the pressure is held by the barostat from the first step and phi follows it.
+    A given ``transient_strain`` overrides the detection. Every estimate is
+    :func:`lmpgran.stats.estimate` over the same steady rows.
     """
-    values = np.asarray(values, float)
-    blocks = min(blocks, len(values))
-    if blocks < 2:
-        return Estimate(float(values.mean()) if len(values) else math.nan, math.nan)
-    means = np.array([chunk.mean() for chunk in np.array_split(values, blocks)])
-    return Estimate(float(values.mean()), float(means.std(ddof=1) / math.sqrt(blocks)))
-
-
-def steady_state(thermo: pd.DataFrame, *, transient_strain: float, shear_rate: float,
-                 density: float = 1.0, diameter: float = 1.0, blocks: int = 5) -> dict[str, Estimate]:
-    """Steady mu, phi, Pxx, Pyy and I = gamma_dot d / sqrt(Pyy/rho), skipping the transient."""
-    steady = thermo[thermo["strain"] >= transient_strain]
+    strain = thermo["strain"].to_numpy()
+    if transient_strain is None:
+        found = detect_transient(thermo["mu"].to_numpy(), strain)
+        start, detected = found.at, True
+    else:
+        start, detected = float(transient_strain), False
+    steady = thermo[thermo["strain"] >= start]
     inertial = shear_rate * diameter / np.sqrt(steady["Pyy"].to_numpy() / density)
-    out = {name: block_average(steady[name].to_numpy(), blocks) for name in ("mu", "phi", "Pxx", "Pyy")}
-    out["I"] = block_average(inertial, blocks)
-    return out
+    out = {name: estimate(steady[name].to_numpy(), name=name) for name in ("mu", "phi", "Pxx", "Pyy")}
+    out["I"] = estimate(inertial, name="I")
+    record = {"strain": start, "detected": detected, "signal": "mu",
+              "steady_strain": float(strain[-1] - start) if len(strain) else 0.0,
+              "n_eff_mu": out["mu"].to_dict()["n_eff"]}
+    if out["mu"].n_eff < MIN_INDEPENDENT:
+        record["warning"] = (f"the steady window after strain {start:.3g} holds only "
+                             f"{out['mu'].n_eff:.1f} independent samples of mu (fewer than "
+                             f"{MIN_INDEPENDENT}): its error bar is unreliable; run longer")
+    return out, record

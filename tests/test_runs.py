@@ -14,6 +14,7 @@ from lmpgran.lammps_env import lmp_executable
 from lmpgran.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
 from lmpgran.profiles import SHEAR_STRIP_COLUMNS, read_strips
 from lmpgran.scenes import PlaneShear
+from lmpgran.stats import Estimate, estimate
 from lmpgran.thermo import read_thermo
 
 pytestmark = pytest.mark.lammps
@@ -141,15 +142,38 @@ def test_lammps_imports_without_ld_library_path():
 
 def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
     # Equal strips (fractions of the height): their mean stress is the box's, block by block.
-    scene = PlaneShear(grains=300, inertial_number=0.1, strain=1.2, transient_strain=0.2,
-                       profile_strain=0.2, seed=5)
+    # The transient is left to the detection on mu; the steady record says where it ended.
+    scene = PlaneShear(grains=300, inertial_number=0.1, strain=2.0, profile_strain=0.1, seed=5)
     result = run(scene, tmp_path / "profiles", progress=False)
+    record = json.loads((result.workdir / "run.json").read_text())
+    transient = record["transient"]
+    assert transient["detected"] and transient["signal"] == "mu"
+    assert 0 <= transient["strain"] < scene.strain
+    assert transient["steady_strain"] == pytest.approx(result.thermo["strain"].iloc[-1] - transient["strain"])
+    # Every steady value carries g and n_eff, and reads back as the same Estimate.
+    for name, value in record["steady"].items():
+        assert set(value) == {"mean", "error", "inefficiency", "n_eff"}, name
+        assert value["inefficiency"] >= 1 and value["n_eff"] > 1
+        assert Estimate.from_dict(value) == result.steady[name]
+    steady_rows = result.thermo[result.thermo["strain"] >= transient["strain"]]
+    assert result.mu == estimate(steady_rows["mu"], warn=False)
+    assert transient["n_eff_mu"] == result.mu.n_eff
+    assert ("warning" in transient) == (result.mu.n_eff < 20)
+    assert "n_eff=" in result.summary() and "detected on mu" in result.summary()
+    # Profile tables follow the x / x_err convention; each strip's error is its block series'.
     profiles = result.profiles
-    assert list(profiles.columns) == ["y", "sigma_xx", "sigma_yy", "sigma_xy", "P", "mu"]
+    measured = ["sigma_xx", "sigma_yy", "sigma_xy", "mu", "P"]
+    assert list(profiles.columns) == ["y", *[c for m in measured for c in (m, f"{m}_err")]]
+    assert (profiles[[f"{m}_err" for m in measured]] > 0).all().all()
     assert len(profiles) == scene.strips and profiles["y"].is_monotonic_increasing
+    strips = read_strips(result.workdir / "profiles.dat", SHEAR_STRIP_COLUMNS)
+    blocks = strips["step"].unique()
+    used = blocks[blocks >= scene.steps_for(transient["strain"]) + scene.profile_every - 1e-6]
+    middle = strips[(strips["bin"] == scene.strips // 2) & strips["step"].isin(used)]
+    mu_series = middle["s_xy"] / -middle["s_yy"]  # the strip's mu, block by block (areas cancel)
+    assert profiles["mu"].iloc[scene.strips // 2 - 1] == pytest.approx(mu_series.mean())
+    assert profiles["mu_err"].iloc[scene.strips // 2 - 1] == pytest.approx(estimate(mu_series, warn=False).error)
     # The thermo rows that fall inside the averaged profile blocks.
-    blocks = read_strips(result.workdir / "profiles.dat", SHEAR_STRIP_COLUMNS)["step"].unique()
-    used = blocks[blocks >= scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6]
     steps = result.thermo["step"]
     rows = result.thermo[(steps > used.min() - scene.profile_every) & (steps <= used.max())]
     for column, thermo_column in (("sigma_yy", "Pyy"), ("sigma_xx", "Pxx"), ("sigma_xy", "Pxy")):

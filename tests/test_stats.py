@@ -8,7 +8,7 @@ from pymbar import timeseries
 from scipy.signal import lfilter
 
 from lmpgran.stats import (Estimate, FewSamplesWarning, detect_transient, estimate,
-                           statistical_inefficiency, weighted_mean)
+                           ratio_estimate, statistical_inefficiency, weighted_mean)
 
 
 def _ar1(phi: float, length: int, count: int, rng) -> np.ndarray:
@@ -83,3 +83,33 @@ def test_json_shape_round_trips_and_weighted_mean():
     assert combined.mean == pytest.approx(1.5)
     assert combined.error == pytest.approx(0.1 / math.sqrt(2))
     assert combined.n_eff == 20
+
+
+def test_ratio_estimate_is_the_pooled_mean_with_the_linearised_error():
+    rng = np.random.default_rng(4)
+    a = rng.normal(3.0, 1.0, 500)
+    # With a constant denominator the ratio is a plain mean: the same estimate exactly.
+    plain, ratio = estimate(a), ratio_estimate(2 * a, np.full(500, 2.0))
+    assert ratio.mean == pytest.approx(plain.mean) and ratio.error == pytest.approx(plain.error)
+    # Per-frame counts that vary: the pooled mean is sum/sum, and its error is the spread of
+    # many such ratios (independent frames), to first order.
+    ratios, errors = [], []
+    for _ in range(400):
+        counts = rng.integers(5, 15, 200).astype(float)
+        sums = counts * 2.0 + rng.normal(0, 1, 200) * np.sqrt(counts)
+        r = ratio_estimate(sums, counts, warn=False)
+        ratios.append(r.mean)
+        errors.append(r.error)
+    assert np.mean(ratios) == pytest.approx(2.0, abs=0.005)
+    assert np.std(ratios) == pytest.approx(np.mean(errors), rel=0.1)
+
+
+def test_mean_length_estimate_matches_mean_length():
+    from lmpgran.analysis.clusters import mean_length, mean_length_estimate
+
+    rng = np.random.default_rng(5)
+    frames = [rng.uniform(1, 6, rng.integers(3, 9)) for _ in range(50)]
+    for per in ("cluster", "grain"):
+        ell = mean_length_estimate(frames, per=per)
+        assert ell.mean == pytest.approx(mean_length(frames, per=per))
+        assert 0 < ell.error < ell.mean and ell.n_eff > 1

@@ -16,6 +16,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 from ..io import POSITIONS
+from ..stats import Estimate, ratio_estimate
 from .neighbours import TriangulatedAnalysis, Triangulation
 
 MIN_CLUSTER_GRAINS = 3  # one triplet
@@ -159,6 +160,21 @@ def mean_length(lengths, per: str = "cluster") -> float:
     if per == "grain":
         return float((pooled**3).sum() / (pooled**2).sum())
     raise InputError(f"per: {per!r} not allowed; choose 'cluster' or 'grain'")
+
+
+def mean_length_estimate(lengths, per: str = "cluster") -> Estimate:
+    """:func:`mean_length` of a per-frame list of cluster lengths, with its correlated error
+    (frames are equally spaced snapshots; :func:`lmpgran.stats.ratio_estimate` of the per-frame
+    sums behind the pooled mean)."""
+    if per not in ("cluster", "grain"):
+        raise InputError(f"per: {per!r} not allowed; choose 'cluster' or 'grain'")
+    frames = [np.ravel(x) for x in lengths]
+    if not sum(x.size for x in frames):
+        raise InputError("lengths: no clusters to average")
+    power = 0 if per == "cluster" else 2  # weight of a cluster: 1, or its n ∝ ℓ²
+    numerator = [float((x ** (power + 1)).sum()) for x in frames]
+    denominator = [float((x ** power).sum()) for x in frames]
+    return ratio_estimate(numerator, denominator, name=f"<l> per {per}")
 
 
 def size_pdf(lengths, bins: int = 20, diameter: float = 1.0):

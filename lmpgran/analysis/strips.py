@@ -15,6 +15,7 @@ import pandas as pd
 from MDAnalysis.analysis.results import ResultsGroup
 
 from ..errors import InputError
+from ..stats import mean_over_time
 from .kinematics import velocity_gradient
 from .neighbours import TriangulatedAnalysis
 
@@ -118,13 +119,12 @@ class StripProfiles(TriangulatedAnalysis):
     def _conclude(self):
         frames = self.results.per_frame
         self.results.per_frame = {q: np.array([f[q] for f in frames]) for q in ("phi", "vx", "F_xy", "F_yx")}
-        mean = {q: np.nanmean(a, axis=0) for q, a in self.results.per_frame.items()}
+        series = {**self.results.per_frame,
+                  "vorticity": 0.5 * (self.results.per_frame["F_xy"] - self.results.per_frame["F_yx"])}
         height = float(np.mean(self.results.heights))
-        self.results.profile = pd.DataFrame({
-            "y": (np.arange(self.strips) + 0.5) * height / self.strips,
-            "phi": mean["phi"],
-            "vx": mean["vx"],
-            "shear_rate": mean["F_xy"],
-            "F_yx": mean["F_yx"],
-            "vorticity": 0.5 * (mean["F_xy"] - mean["F_yx"]),
-        })
+        profile = {"y": (np.arange(self.strips) + 0.5) * height / self.strips}
+        # Each strip's frame series gives its own correlated error bar (columns x, x_err).
+        for name, column in (("phi", "phi"), ("vx", "vx"), ("shear_rate", "F_xy"), ("F_yx", "F_yx"),
+                             ("vorticity", "vorticity")):
+            profile[name], profile[f"{name}_err"], _ = mean_over_time(series[column])
+        self.results.profile = pd.DataFrame(profile)

@@ -204,13 +204,13 @@ def _demo(args) -> int:
     import numpy as np
 
     print(f"lmpgran demo: plane shear of {DEMO_GRAINS} discs (E = 1000 P, e = 0.5, mu_g = 0.5, +-20%),")
-    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after a strain of 1.")
+    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after the transient detected on mu.")
     print(f"Runs go to {args.out}; finished ones are reused, not rerun.\n")
     ranks = min(2, os.cpu_count() or 1)  # MPI over the cores a laptop or CI machine has
     started = time.perf_counter()
     rows = []
     for inertial, strain in DEMO_SWEEP:
-        scene = PlaneShear(grains=DEMO_GRAINS, inertial_number=inertial, strain=strain, transient_strain=1.0)
+        scene = PlaneShear(grains=DEMO_GRAINS, inertial_number=inertial, strain=strain)
         result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True,
                      ranks=ranks)
         rows.append(result)

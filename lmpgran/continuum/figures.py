@@ -18,6 +18,11 @@ MARKERS = ("s", "o", "^", "v", "D", "<", ">", "p")
 LINESTYLES = {"local": ":", "cooperative": "--", "cluster": "-"}
 
 
+def _error(data, column: str):
+    """The ``x_err`` column of a measured profile (nan for a profile without error bars)."""
+    return data[f"{column}_err"].to_numpy() if f"{column}_err" in data else np.full(len(data), np.nan)
+
+
 def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, path=None,
                     markers=MARKERS, mu0: float | None = 0.26):
     """Panels (c) mu(y), (d) I(y) on a log axis, (e) xi(y) and l(y), for one or more runs."""
@@ -32,10 +37,11 @@ def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, pat
         data = comp.profile
         y = data["y"].to_numpy()
         step = max(1, y.size // 60)  # about 60 symbols per run keep the curves visible
-        ax_mu.plot(data["mu"].to_numpy()[::step], y[::step], marker, color=color, mfc="none",
-                   ms=4, label=label)
+        ax_mu.errorbar(data["mu"].to_numpy()[::step], y[::step], xerr=_error(data, "mu")[::step],
+                       fmt=marker, color=color, mfc="none", ms=4, elinewidth=0.7, label=label)
         measured = np.abs(data["I"].to_numpy())
-        ax_I.plot(measured[::step], y[::step], marker, color=color, mfc="none", ms=4)
+        ax_I.errorbar(measured[::step], y[::step], xerr=_error(data, "I")[::step], fmt=marker,
+                      color=color, mfc="none", ms=4, elinewidth=0.7)
         above = measured > comp.noise_floor
         if above.any():
             I_low = min(I_low, measured[above].min())
