@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from lmpgran import PlaneShear, run
+from lmpgran.thermo import steady_state
 
 #: Strain per run at each I: the steady window then holds n_eff of about 30 (the correlation
 #: strain of mu at 400 grains is about 0.09 at I = 0.1 and 0.06 at I = 0.01, from a pilot run).
@@ -36,6 +38,15 @@ def scene(inertial: float, seed: int, grains: int) -> PlaneShear:
     strain = STRAINS[inertial]
     return PlaneShear(grains=grains, inertial_number=inertial, strain=strain, seed=seed,
                       checkpoint_strain=strain)
+
+
+def steady_of(result, scene):
+    """The steady record of a finished run, recomputed from its thermo by the code that writes
+    run.json (so that runs reused from an older lmpgran are analysed as today's would be)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the few-samples warnings of phi and Pxx
+        return steady_state(result.thermo, transient_strain=None, shear_rate=scene.rate,
+                            density=scene.material.density)
 
 
 def main(argv=None) -> None:
@@ -58,11 +69,12 @@ def main(argv=None) -> None:
         for seed in range(1, args.seeds + 1):
             s = scene(inertial, seed, args.grains)
             result = run(s, args.out / f"I{inertial:g}-seed{seed}", resume=True, progress=False)
-            mu = result.mu
-            rows.append((mu.mean, mu.error, mu.n_eff, result.record["transient"]["strain"],
+            steady, transient = steady_of(result, s)
+            mu = steady["mu"]
+            rows.append((mu.mean, mu.error, mu.n_eff, transient["strain"],
                          result.record["wall_seconds"] * result.record["ranks"]))
             print(f"#   I={inertial:g} seed {seed}: mu = {mu:.4f}, transient at strain "
-                  f"{result.record['transient']['strain']:.3g}", flush=True)
+                  f"{transient['strain']:.3g}", flush=True)
         means, errors, n_eff, transients, seconds = map(np.array, zip(*rows))
         k = len(means)
         scatter = means.std(ddof=1)

@@ -7,8 +7,8 @@ statistical inefficiency (``1 + 2 Σ_t C(t)``, in samples) from ``pymbar.timeser
 of independent samples is ``n_eff = N / g``. With ``n_eff < 20`` the error bar itself is uncertain
 by more than about 15 %; :func:`estimate` then warns.
 
-The end of a transient is found by ``pymbar.timeseries.detect_equilibration``: the start that
-maximises the number of independent samples of the rest.
+The end of a transient is found with pymbar's equilibration criterion (the start that maximises
+the number of independent samples of the rest), searched over the first half of the series.
 
 JSON shape (run.json, study tables): ``{"mean": m, "error": e, "inefficiency": g, "n_eff": n}``.
 Table shape: columns ``x`` and ``x_err`` (and optionally ``x_n_eff``).
@@ -157,22 +157,38 @@ class Transient:
     n_eff: float
 
 
+#: The steady window starts within this first fraction of a series (see :func:`detect_transient`).
+MAX_TRANSIENT_FRACTION = 0.5
+#: At most this many candidate starts are tried (every k-th sample of long series).
+TRANSIENT_CANDIDATES = 200
+
+
 def detect_transient(series, abscissa=None) -> Transient:
-    """The end of the transient of ``series`` (pymbar's equilibration detection).
+    """The end of the transient of ``series``: pymbar's equilibration criterion (the start that
+    maximises the number of independent samples of the rest, ``(N - t) / g(t)``), searched
+    over the first :data:`MAX_TRANSIENT_FRACTION` of the series only.
+
+    Why not over the whole series, as ``pymbar.timeseries.detect_equilibration`` does: the
+    maximum of ``N / g`` prefers the late starts whose estimated ``g`` came out low by chance,
+    and the error bar computed over that window inherits the low ``g``. In 12 plane-shear
+    runs at I = 0.1 (benchmarks/bench_seeds.py) the unrestricted search put 4 transients past
+    strain 1.3 of 4, and the seeds scattered 1.32 ± 0.28 times their error bars; restricted,
+    1.07 ± 0.23. A transient longer than half the run means the run is too short anyway.
 
     ``abscissa`` (strain or time per sample) gives the start's location; without it the
     index is returned in ``at`` too.
     """
     values = np.asarray(series, float)
-    if len(values) < 4 or np.ptp(values) == 0:
-        return Transient(0, float(abscissa[0]) if abscissa is not None and len(values) else 0.0,
-                         1.0, float(len(values)))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        t0, g, n_eff = _timeseries.detect_equilibration(values, fast=len(values) > 2000)
-    t0 = int(t0)
+    n = len(values)
+    if n < 4 or np.ptp(values) == 0:
+        return Transient(0, float(abscissa[0]) if abscissa is not None and n else 0.0, 1.0, float(n))
+    last = max(1, int(n * MAX_TRANSIENT_FRACTION))
+    starts = np.arange(0, last, max(1, last // TRANSIENT_CANDIDATES))
+    g = np.array([statistical_inefficiency(values[t:]) for t in starts])
+    best = int(np.argmax((n - starts) / g))
+    t0 = int(starts[best])
     at = float(np.asarray(abscissa, float)[t0]) if abscissa is not None else float(t0)
-    return Transient(t0, at, max(1.0, float(g)), float(n_eff))
+    return Transient(t0, at, float(g[best]), float((n - t0) / g[best]))
 
 
 def weighted_mean(estimates: list[Estimate]) -> Estimate:
