@@ -56,6 +56,7 @@ def main(argv=None) -> None:
     parser.add_argument("--I", dest="inertial", type=float, nargs="+", default=[0.1, 0.01])
     parser.add_argument("--grains", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path("/tmp/bench-precision"))
+    parser.add_argument("--figure", type=Path, help="write the cost-against-shift figure (PNG) here")
     args = parser.parse_args(argv)
 
     scenes = {(i, name): PlaneShear(grains=args.grains, inertial_number=i, strain=PILOT_STRAIN[i],
@@ -67,6 +68,7 @@ def main(argv=None) -> None:
     print("| I | setting | pilot strain | transient | mu | phi | n_eff(mu) | core-s per strain "
           "| strain to 1 % | core-s to 1 % | vs default | mu shift | phi shift |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    points = []
     for inertial in args.inertial:
         reference = None
         for name in CANDIDATES:
@@ -89,6 +91,34 @@ def main(argv=None) -> None:
                   f"| {phi.mean:.4f} ± {phi.error:.4f} | {mu.n_eff:.0f} | {per_strain:.1f} | "
                   f"{needed:.1f} (±{100 * spread:.0f} %) | {seconds:.0f} | {seconds / reference[2]:.2f} | "
                   f"{shifts[0]} | {shifts[1]} |", flush=True)
+            points.append((inertial, name, seconds, 100 * (mu.mean / reference[0].mean - 1),
+                           100 * math.hypot(mu.error, reference[0].error) / reference[0].mean))
+    if args.figure:
+        cost_figure(points, args.figure)
+
+
+def cost_figure(points, path: Path) -> None:
+    """Core-seconds to mu ± 1 % against the shift of mu from the default, one point per setting."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len({p[0] for p in points}), figsize=(5.5 * len({p[0] for p in points}), 4.2),
+                             squeeze=False)
+    for ax, inertial in zip(axes[0], sorted({p[0] for p in points}, reverse=True)):
+        for k, (_, name, seconds, shift, error) in enumerate(p for p in points if p[0] == inertial):
+            ax.errorbar(seconds, shift, yerr=error, fmt="os^vD"[k % 5], color=f"C{k}", capsize=3, label=name)
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.axhspan(-1, 1, color="0.9", zorder=0)
+        ax.set_xscale("log")
+        ax.set_xlabel("core-seconds to mu ± 1 %")
+        ax.set_ylabel("mu shift from the default (%), ±1σ")
+        ax.set_title(f"I = {inertial:g}", loc="left")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
