@@ -8,8 +8,13 @@ the steady strain that gives a relative error r is
 
     strain_r = steady_strain x (e / (r |mu|))²,
 
-and the core-seconds to 1 % are (transient + strain_r) x (core-seconds per unit strain of the
-pilot). The relative uncertainty of strain_r is about 2 / sqrt(2 n_eff) (it goes as e²).
+and the core-seconds to 1 % are (transient + strain_r) x (steps per unit strain) x grains /
+speed. Settings that leave the physics alone need the same strain, so the costs are also given
+at the pooled strain (the mean of the settings' strain_r and transients), free of the noise of
+each setting's own error bar. The relative uncertainty of strain_r is about 2 / sqrt(2 n_eff) (it goes as e²). The
+speed (atom-steps per core-second) of each setting is measured apart, side by side: short runs
+of every setting alternated, best of --repeat, because the pilots' own wall times on a shared
+machine depend on what else ran at the time.
 The shift of each candidate's mu and phi from the default's is printed with its combined error
 (the same packing and seed for all, so the shift is the setting's, not the start's).
 
@@ -57,6 +62,8 @@ def main(argv=None) -> None:
     parser.add_argument("--grains", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path("/tmp/bench-precision"))
     parser.add_argument("--figure", type=Path, help="write the cost-against-shift figure (PNG) here")
+    parser.add_argument("--repeat", type=int, default=3, help="timing runs per setting (best kept)")
+    parser.add_argument("--timing-steps", type=int, default=3000)
     args = parser.parse_args(argv)
 
     scenes = {(i, name): PlaneShear(grains=args.grains, inertial_number=i, strain=PILOT_STRAIN[i],
@@ -65,36 +72,64 @@ def main(argv=None) -> None:
     atom_steps = sum(s.steps * s.grains for s in scenes.values())
     print(f"{len(scenes)} pilot runs of {args.grains} grains: {atom_steps:.3g} atom-steps, about "
           f"{atom_steps / ASSUMED_SPEED / 60:.1f} core-minutes at {ASSUMED_SPEED:.2g} atom-steps/s\n")
-    print("| I | setting | pilot strain | transient | mu | phi | n_eff(mu) | core-s per strain "
-          "| strain to 1 % | core-s to 1 % | vs default | mu shift | phi shift |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    speeds = measured_speeds(args)
+    print("| I | setting | pilot strain | transient | mu | phi | n_eff(mu) | atom-steps/s "
+          "| own strain to 1 % | own core-s to 1 % | core-s to 1 % at pooled strain | vs default "
+          "| mu shift | phi shift |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     points = []
     for inertial in args.inertial:
-        reference = None
+        rows = []
         for name in CANDIDATES:
             scene = scenes[(inertial, name)]
             label = f"I{inertial:g}-" + name.split(" (")[0].replace("/", "-").replace(", ", "-").replace(" ", "")
             result = run(scene, args.out / label, resume=True, progress=False)
-            rec = result.record
             values, record = steady_of(result, scene)
+            per_strain = scene.steps_for(1.0) * scene.grains / speeds[(inertial, name)]
+            needed = record["steady_strain"] * (values["mu"].error / (TARGET * abs(values["mu"].mean))) ** 2
+            rows.append((name, scene, values, record, per_strain, needed))
+        # Settings that leave the physics alone need the same strain: the pooled strain (mean of
+        # the settings' estimates) compares their costs without the noise of each one's own e.
+        pooled = sum(r[5] for r in rows) / len(rows)
+        transient = sum(r[3]["strain"] for r in rows) / len(rows)
+        reference = rows[0]
+        for name, scene, values, record, per_strain, needed in rows:
             mu, phi = values["mu"], values["phi"]
-            transient, steady = record["strain"], record["steady_strain"]
-            per_strain = rec["wall_seconds"] * rec["ranks"] / scene.strain
-            needed = steady * (mu.error / (TARGET * abs(mu.mean))) ** 2
-            seconds = (transient + needed) * per_strain
-            spread = 2 / math.sqrt(2 * mu.n_eff)
-            if reference is None:
-                reference = (mu, phi, seconds)
+            seconds = (record["strain"] + needed) * per_strain
+            common = (transient + pooled) * per_strain
+            reference_common = (transient + pooled) * reference[4]
             shifts = [f"{100 * (x.mean / r.mean - 1):+.2f} ± {100 * math.hypot(x.error, r.error) / r.mean:.2f} %"
-                      for x, r in ((mu, reference[0]), (phi, reference[1]))]
-            print(f"| {inertial:g} | {name} | {scene.strain:g} | {transient:.2f} | {mu.mean:.4f} ± {mu.error:.4f} "
-                  f"| {phi.mean:.4f} ± {phi.error:.4f} | {mu.n_eff:.0f} | {per_strain:.1f} | "
-                  f"{needed:.1f} (±{100 * spread:.0f} %) | {seconds:.0f} | {seconds / reference[2]:.2f} | "
-                  f"{shifts[0]} | {shifts[1]} |", flush=True)
-            points.append((inertial, name, seconds, 100 * (mu.mean / reference[0].mean - 1),
-                           100 * math.hypot(mu.error, reference[0].error) / reference[0].mean))
+                      for x, r in ((mu, reference[2]["mu"]), (phi, reference[2]["phi"]))]
+            print(f"| {inertial:g} | {name} | {scene.strain:g} | {record['strain']:.2f} | {mu.mean:.4f} ± {mu.error:.4f} "
+                  f"| {phi.mean:.4f} ± {phi.error:.4f} | {mu.n_eff:.0f} | {speeds[(inertial, name)]:.3g} | "
+                  f"{needed:.1f} (±{100 * 2 / math.sqrt(2 * mu.n_eff):.0f} %) | {seconds:.0f} | "
+                  f"{common:.0f} | {common / reference_common:.2f} | {shifts[0]} | {shifts[1]} |", flush=True)
+            points.append((inertial, name, common, 100 * (mu.mean / reference[2]["mu"].mean - 1),
+                           100 * math.hypot(mu.error, reference[2]["mu"].error) / reference[2]["mu"].mean))
     if args.figure:
         cost_figure(points, args.figure)
+
+
+def measured_speeds(args) -> dict:
+    """Atom-steps per core-second of every setting: short runs, settings alternated, best kept."""
+    import tempfile
+
+    best = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for attempt in range(args.repeat):
+            for inertial in args.inertial:
+                for k, (name, options) in enumerate(CANDIDATES.items()):
+                    probe = PlaneShear(grains=args.grains, inertial_number=inertial, seed=3, **options)
+                    strain = args.timing_steps * probe.rate * probe.timestep
+                    scene = PlaneShear(grains=args.grains, inertial_number=inertial, strain=strain,
+                                       transient_strain=0.0, thermo_strain=strain / 10,
+                                       checkpoint_strain=10 * strain, seed=3, **options)
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        rec = run(scene, Path(tmp) / f"{attempt}-{inertial:g}-{k}", progress=False).record
+                    speed = rec["atom_steps_per_second"] / rec["ranks"]
+                    best[(inertial, name)] = max(best.get((inertial, name), 0.0), speed)
+    return best
 
 
 def cost_figure(points, path: Path) -> None:

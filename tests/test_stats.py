@@ -75,6 +75,17 @@ def test_transient_is_found_where_the_drift_ends():
     assert found.start == np.searchsorted(strain, found.at)
 
 
+def test_transient_search_stops_at_half_the_series():
+    # Correlated first 700 samples, white last 300: the most independent samples start at 700,
+    # where pymbar's unrestricted search goes; lmpgran searches the first half only.
+    rng = np.random.default_rng(6)
+    series = np.concatenate([_ar1(0.95, 700, 1, rng)[0], rng.standard_normal(300)])
+    assert timeseries.detect_equilibration(series)[0] >= 650
+    found = detect_transient(series)
+    assert found.start < 500
+    assert found.n_eff == pytest.approx((1000 - found.start) / statistical_inefficiency(series[found.start:]))
+
+
 def test_json_shape_round_trips_and_weighted_mean():
     e = Estimate(0.3, 0.01, 2.5, 40.0)
     assert Estimate.from_dict(e.to_dict()) == e
