@@ -21,6 +21,7 @@ nav:
   - Tutorial: tutorial.ipynb
   - Reproduce report (quick): report-quick/report.md
   - Speed against error: performance.md
+  - Accuracy and time to precision: accuracy.md
   - API reference:
       - lmpgran: api/lmpgran.md
       - lmpgran.scenes: api/scenes.md

@@ -60,14 +60,18 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--I", dest="inertial", type=float, nargs="+", default=[0.1, 0.01])
     parser.add_argument("--grains", type=int, default=1000)
+    parser.add_argument("--pilot-strain", type=float,
+                        help="one pilot strain for every I (default: PILOT_STRAIN); long pilots "
+                             "resolve the settings' shifts of mu and phi")
     parser.add_argument("--out", type=Path, default=Path("/tmp/bench-precision"))
     parser.add_argument("--figure", type=Path, help="write the cost-against-shift figure (PNG) here")
     parser.add_argument("--repeat", type=int, default=3, help="timing runs per setting (best kept)")
     parser.add_argument("--timing-steps", type=int, default=3000)
     args = parser.parse_args(argv)
 
-    scenes = {(i, name): PlaneShear(grains=args.grains, inertial_number=i, strain=PILOT_STRAIN[i],
-                                    checkpoint_strain=PILOT_STRAIN[i], seed=3, **options)
+    strains = {i: args.pilot_strain or PILOT_STRAIN[i] for i in args.inertial}
+    scenes = {(i, name): PlaneShear(grains=args.grains, inertial_number=i, strain=strains[i],
+                                    checkpoint_strain=strains[i], seed=3, **options)
               for i in args.inertial for name, options in CANDIDATES.items()}
     atom_steps = sum(s.steps * s.grains for s in scenes.values())
     print(f"{len(scenes)} pilot runs of {args.grains} grains: {atom_steps:.3g} atom-steps, about "
@@ -98,14 +102,17 @@ def main(argv=None) -> None:
             seconds = (record["strain"] + needed) * per_strain
             common = (transient + pooled) * per_strain
             reference_common = (transient + pooled) * reference[4]
-            shifts = [f"{100 * (x.mean / r.mean - 1):+.2f} ± {100 * math.hypot(x.error, r.error) / r.mean:.2f} %"
+            # The reference's own row gives its relative error; the others their shift from it.
+            shifts = [f"± {100 * x.relative_error:.2f} % (reference)" if name == reference[0] else
+                      f"{100 * (x.mean / r.mean - 1):+.2f} ± {100 * math.hypot(x.error, r.error) / r.mean:.2f} %"
                       for x, r in ((mu, reference[2]["mu"]), (phi, reference[2]["phi"]))]
             print(f"| {inertial:g} | {name} | {scene.strain:g} | {record['strain']:.2f} | {mu.mean:.4f} ± {mu.error:.4f} "
                   f"| {phi.mean:.4f} ± {phi.error:.4f} | {mu.n_eff:.0f} | {speeds[(inertial, name)]:.3g} | "
                   f"{needed:.1f} (±{100 * 2 / math.sqrt(2 * mu.n_eff):.0f} %) | {seconds:.0f} | "
                   f"{common:.0f} | {common / reference_common:.2f} | {shifts[0]} | {shifts[1]} |", flush=True)
+            error = mu.error if name == reference[0] else math.hypot(mu.error, reference[2]["mu"].error)
             points.append((inertial, name, common, 100 * (mu.mean / reference[2]["mu"].mean - 1),
-                           100 * math.hypot(mu.error, reference[2]["mu"].error) / reference[2]["mu"].mean))
+                           100 * error / reference[2]["mu"].mean))
     if args.figure:
         cost_figure(points, args.figure)
 
@@ -147,8 +154,8 @@ def cost_figure(points, path: Path) -> None:
         ax.axhline(0, color="0.5", lw=0.8)
         ax.axhspan(-1, 1, color="0.9", zorder=0)
         ax.set_xscale("log")
-        ax.set_xlabel("core-seconds to mu ± 1 %")
-        ax.set_ylabel("mu shift from the default (%), ±1σ")
+        ax.set_xlabel("core-seconds to mu ± 1 % (pooled strain)")
+        ax.set_ylabel("mu shift from the default (%), ±1σ combined")
         ax.set_title(f"I = {inertial:g}", loc="left")
         ax.legend(fontsize=8)
     fig.tight_layout()
