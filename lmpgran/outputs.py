@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from . import __version__
@@ -78,7 +79,7 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
         "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
-        "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
+        "steady": {k: v.to_dict() for k, v in steady.items()},
         **reported,
     }
     if rundir.holds_run():
@@ -95,9 +96,18 @@ def result_of(workdir: str | Path) -> RunResult:
     record = rundir.record()
     if record is None:
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
-    steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
+    steady = {k: Estimate.from_dict(v) for k, v in record["steady"].items()}
     columns = recipe_for(recorded_scene(record["scene"], str(rundir.record_file))).thermo_columns
     return RunResult(workdir=workdir, thermo=read_thermo(rundir.thermo, columns), steady=steady,
                      record=record, profiles=read_profiles(workdir))
 
 
+def transient_strain(record: dict) -> float:
+    """The strain where a plane-shear run's steady window starts (detected or given)."""
+    return record["transient"]["strain"] if "transient" in record else record["scene"]["transient_strain"]
+
+
+def steady_frames(universe, record: dict) -> np.ndarray:
+    """Indices of the snapshots past the run's transient strain."""
+    strain = np.asarray(universe.trajectory.steps) * record["scene_derived"]["shear_rate"] * record["timestep"]
+    return np.flatnonzero(strain >= transient_strain(record))

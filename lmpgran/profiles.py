@@ -44,8 +44,7 @@ import pandas as pd
 
 from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
 from .rundir import PACKING_DATA, PROFILES_FILE, STRIPS_FILE, atomic, write_text
-from .stats import estimate
-from .thermo import Estimate, block_average
+from .stats import Estimate, estimate, mean_over_time
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
@@ -201,18 +200,38 @@ def strip_stresses(scene, fine: pd.DataFrame) -> dict[str, np.ndarray]:
     return out
 
 
+def _per_block(inside: pd.DataFrame, column: str, bins: int) -> np.ndarray:
+    """A (blocks, bins) array of one per-bin column, bins numbered 1..bins (missing ones 0)."""
+    table = inside.pivot_table(index="step", columns="bin", values=column, aggfunc="first")
+    return table.reindex(columns=np.arange(1, bins + 1), fill_value=0.0).fillna(0.0).to_numpy()
+
+
+def _with_errors(out: pd.DataFrame, name: str, series: np.ndarray, value=None) -> None:
+    """Columns ``name`` and ``name_err``: per-strip time means of a (blocks, strips) series,
+    with the correlated error of each strip's own series (:func:`lmpgran.stats.mean_over_time`).
+
+    ``value`` replaces the mean for a ratio (or gradient) better taken of the mean sums than
+    averaged block by block; the error of the block series is its error to first order.
+    """
+    mean, error, _ = mean_over_time(series)
+    out[name] = mean if value is None else value
+    out[f"{name}_err"] = error
+
+
 def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
     """Profiles averaged over the profile blocks lying wholly inside the steady window.
 
     ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
     bottom wall's centre line), ``phi``, ``vx``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy`` (compressive
-    positive; ``P`` = ``sigma_yy``) and their error bars ``*_err`` over the blocks, ``mu`` =
-    |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy, ``I`` = |shear_rate| d / sqrt(sigma_yy/rho),
-    ``strain`` (accumulated over the window), ``in_roughness`` (the strip reaches within the
-    largest wall-grain radius of a wall's centre line, where walls and grains share the space),
-    ``flow`` (strip clear of the wall grains' mean radius) and ``reported`` (a flowing strip out
-    of the roughness that met the recording target ``scene.record_strain``). ``attrs`` hold the
-    number of blocks and the window time.
+    positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
+    ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window),
+    ``in_roughness`` (the strip reaches within the largest wall-grain radius of a wall's centre
+    line, where walls and grains share the space), ``flow`` (strip clear of the wall grains' mean
+    radius) and ``reported`` (a flowing strip out of the roughness that met the recording target
+    ``scene.record_strain``). Each measured column ``x`` has its error bar ``x_err``: the strip's
+    block series (one value per profile block) through :func:`lmpgran.stats.mean_over_time`;
+    ``I_err`` propagates the errors of the shear rate and of sigma_yy. ``attrs`` hold the number
+    of blocks and the window time.
     """
     first_step = window.from_time / scene.timestep + scene.profile_every - 1e-6
     inside = strips[strips["step"] >= first_step]
@@ -227,25 +246,35 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
                  for _, block in inside.groupby("step", sort=True)]
     mean = sum(per_block) / blocks
     kernel = disc_kernel(PROFILE_BIN / PROFILE_SUBSTRIPS)
-    sums = {name: np.convolve(mean[name].to_numpy(), kernel, mode="same").reshape(-1, PROFILE_SUBSTRIPS).sum(1)
-            for name in SPREAD_COLUMNS}
+
+    def spread(fine: pd.DataFrame, name: str) -> np.ndarray:  # fine bins over a disc, per strip
+        return np.convolve(fine[name].to_numpy(), kernel, mode="same").reshape(-1, PROFILE_SUBSTRIPS).sum(1)
+
+    sums = {name: spread(mean, name) for name in ("area", "mass", "px")}
+    block_sums = {name: np.array([spread(b, name) for b in per_block]) for name in sums}
     strip_area = scene.width * PROFILE_BIN
     out = pd.DataFrame({"y_box": (np.arange(layout.strips) + 0.5) * PROFILE_BIN})
     out["y"] = out["y_box"] - layout.bottom_line
+    y = out["y"].to_numpy()
     out["count"] = mean["count"].to_numpy().reshape(-1, PROFILE_SUBSTRIPS).sum(1)
-    out["phi"] = sums["area"] / strip_area
+    _with_errors(out, "phi", block_sums["area"] / strip_area)
     stresses = strip_stresses(scene, mean)
     series = [strip_stresses(scene, block) for block in per_block]
     with np.errstate(invalid="ignore", divide="ignore"):
-        out["vx"] = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
+        vx = np.where(sums["mass"] > 0, sums["px"] / sums["mass"], np.nan)
+        vx_blocks = np.where(block_sums["mass"] > 0, block_sums["px"] / block_sums["mass"], np.nan)
+        _with_errors(out, "vx", vx_blocks, vx)
         for name, values in stresses.items():
-            out[name] = values
-            out[f"{name}_err"] = [estimate([s[name][k] for s in series], warn=False).error
-                                  for k in range(layout.strips)]
-        out["P"] = out["sigma_yy"]
-        out["mu"] = np.abs(out["sigma_xy"]) / out["sigma_yy"]
-        out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
+            _with_errors(out, name, np.array([s[name] for s in series]), values)
+        out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
+        # mu and the shear rate of the mean profile: a mean of per-block |ratios| or |rates|
+        # is biased up where the mean is near zero (the centre of a Poiseuille flow).
+        mu_blocks = np.array([s["sigma_xy"] / s["sigma_yy"] for s in series])
+        _with_errors(out, "mu", mu_blocks, np.abs(out["sigma_xy"] / out["sigma_yy"]).to_numpy())
+        _with_errors(out, "shear_rate", np.gradient(vx_blocks, y, axis=1), np.gradient(vx, y))
         out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
+        scale = np.sqrt(out["sigma_yy"] / scene.material.density)
+        out["I_err"] = np.hypot(out["shear_rate_err"] / scale, 0.5 * out["I"] * out["sigma_yy_err"] / out["sigma_yy"])
     out["strain"] = np.abs(out["shear_rate"]) * window_time
     # The wall grains' tops reach up to the largest wall radius from their centre line.
     reach = WALL_GRAIN_DIAMETER * (1 + scene.material.polydispersity) / 2
@@ -292,7 +321,7 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
         "top_wall_shear": steady_rows["Fx_top"] / length,
         "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
     }
-    steady = {name: block_average(values.to_numpy()) for name, values in series.items()}
+    steady = {name: estimate(values.to_numpy(), name=name) for name, values in series.items()}
     extra = {"steady_state": window.as_record(), "profiles": None}
     profiles = None
     strips_path = Path(workdir) / STRIPS_FILE
@@ -320,38 +349,40 @@ def _box_length_x(data_file: Path) -> float:
     raise ValueError(f"{data_file}: no 'xlo xhi' line")
 
 
-def shear_profiles(scene, workdir: Path) -> pd.DataFrame | None:
-    """Plane-shear stress profiles (Fig. 1c) averaged over the blocks after the transient.
+def shear_profiles(scene, workdir: Path, transient_strain: float) -> pd.DataFrame | None:
+    """Plane-shear stress profiles (Fig. 1c) averaged over the blocks after ``transient_strain``.
 
     Each strip's stress is -(sum of per-atom stress) / (strip area), compressive positive like
     the thermo pressure, with the strip area = count / number density of that block.
     Columns: ``y``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy``, ``P`` = ``sigma_yy``, ``mu`` =
-    -sigma_xy/sigma_yy (the thermo's mu).
+    -sigma_xy/sigma_yy (the thermo's mu), each with ``x_err`` from the strip's block series
+    (:func:`lmpgran.stats.mean_over_time`).
     """
     strips = read_strips(Path(workdir) / STRIPS_FILE, SHEAR_STRIP_COLUMNS)
-    first_step = scene.steps_for(scene.transient_strain) + scene.profile_every - 1e-6
+    first_step = scene.steps_for(transient_strain) + scene.profile_every - 1e-6
     inside = strips[(strips["step"] >= first_step) & (strips["count"] > 0)].copy()
     if inside.empty:
         return None
     area = inside["count"] / inside["number_density"]
     for a in ("xx", "yy", "xy"):
         inside[f"sigma_{a}"] = -inside[f"s_{a}"] / area
+    inside["mu"] = -inside["sigma_xy"] / inside["sigma_yy"]
     inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / PACKING_DATA)
-    mean = inside.groupby("bin", sort=True)[["y_reduced", "height", "sigma_xx", "sigma_yy", "sigma_xy"]].mean()
+    mean = inside.groupby("bin", sort=True)[["y_reduced", "height"]].mean()
     out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
-    for a in ("sigma_xx", "sigma_yy", "sigma_xy"):
-        out[a] = mean[a].to_numpy()
-    out["P"] = out["sigma_yy"]
-    out["mu"] = -out["sigma_xy"] / out["sigma_yy"]
+    for name in ("sigma_xx", "sigma_yy", "sigma_xy", "mu"):
+        series = inside.pivot_table(index="step", columns="bin", values=name, aggfunc="first")
+        _with_errors(out, name, series.reindex(columns=mean.index).to_numpy())
+    out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
     out.attrs["blocks"] = int(inside["step"].nunique())
     return out
 
 
-def shear_report(scene, workdir: Path) -> dict:
+def shear_report(scene, workdir: Path, transient_strain: float) -> dict:
     """run.json entries of a plane-shear run: its strip profiles file, if it asked for one."""
     if not scene.profile_every or not (Path(workdir) / STRIPS_FILE).exists():
         return {}
-    profiles = shear_profiles(scene, workdir)
+    profiles = shear_profiles(scene, workdir, transient_strain)
     if profiles is None:
         return {"profiles": None}
     with atomic(Path(workdir) / PROFILES_FILE) as tmp:

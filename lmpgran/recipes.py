@@ -50,14 +50,20 @@ class PlaneShearRecipe:
         return packing.key
 
     def steady_report(self, scene, thermo, workdir: Path) -> tuple[dict, dict]:
-        """Steady estimates after the transient strain, and the strip profiles for run.json."""
-        steady = steady_state(thermo, transient_strain=scene.transient_strain,
-                              shear_rate=scene.shear_rate_value, density=scene.material.density)
-        return steady, shear_report(scene, workdir)
+        """Steady estimates after the transient (detected or given), the transient's record and
+        the strip profiles for run.json."""
+        steady, transient = steady_state(thermo, transient_strain=scene.transient_strain,
+                                         shear_rate=scene.shear_rate_value,
+                                         density=scene.material.density)
+        return steady, {"transient": transient, **shear_report(scene, workdir, transient["strain"])}
 
     def summary(self, scene, steady: dict, record: dict) -> str:
+        transient = record.get("transient", {"strain": scene.transient_strain, "detected": False})
         return (
-            f"I   = {steady['I']:.4g}   (imposed {scene.inertial_number_value:.4g})\n"
+            f"steady after strain {transient['strain']:.3g} "
+            f"({'detected on mu' if transient['detected'] else 'given'})\n"
+            + (f"WARNING: {transient['warning']}\n" if "warning" in transient else "")
+            + f"I   = {steady['I']:.4g}   (imposed {scene.inertial_number_value:.4g})\n"
             f"mu  = {steady['mu']:.4g}\n"
             f"phi = {steady['phi']:.4g}\n"
             f"Pyy = {steady['Pyy']:.4g}   Pxx = {steady['Pxx']:.4g}\n"

@@ -207,7 +207,8 @@ class PlaneShear:
     Give either ``inertial_number`` or ``shear_rate``. Strains are shear strains gamma = gamma_dot t.
     ``thermo_strain`` is the interval between thermo samples (each an average over the interval),
     ``dump_strain`` the interval between dumped snapshots (None: no dump), ``transient_strain``
-    the start-up strain excluded from the steady averages, ``profile_strain`` the block length
+    the start-up strain excluded from the steady averages (None: detected on the mu series, see
+    :func:`lmpgran.thermo.steady_state`; the strain used is in run.json's ``transient``), ``profile_strain`` the block length
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     ``contact_strain`` is the interval between dumps of the contact network (every contact's
     grain ids, branch vector and forces, ``dump local``; None: no contact dump).
@@ -218,7 +219,7 @@ class PlaneShear:
     shear_rate: float | None = None
     pressure: float = 1.0
     strain: float = 5.0
-    transient_strain: float = 1.0
+    transient_strain: float | None = None
     thermo_strain: float = 0.02
     dump_strain: float | None = None
     profile_strain: float | None = None
@@ -245,8 +246,9 @@ class PlaneShear:
             _positive("shear_rate", self.shear_rate)
         _store_floats(self)
         _positive("strain", self.strain)
-        t = _number("transient_strain", self.transient_strain)
-        _require("transient_strain", t, 0 <= t < self.strain, f"in [0, strain={self.strain:g})")
+        if self.transient_strain is not None:
+            t = _number("transient_strain", self.transient_strain)
+            _require("transient_strain", t, 0 <= t < self.strain, f"in [0, strain={self.strain:g}) or None (detect)")
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")

@@ -23,7 +23,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 from ..io import POSITIONS
-from ..stats import Estimate, estimate
+from ..stats import Estimate, ratio_estimate
 from .neighbours import TriangulatedAnalysis, Triangulation
 
 MIN_CLUSTER_GRAINS = 3  # one triplet
@@ -182,18 +182,15 @@ def mean_length_estimate(lengths, per: str = "grain") -> Estimate:
 
     ⟨ℓ⟩ = Σ_t a_t / Σ_t b_t with a_t = Σ ℓ^(p+1) and b_t = Σ ℓ^p over the clusters of snapshot
     t (p = 2 per grain, 0 per cluster). Snapshots are correlated in time, so the error is that
-    of a ratio of means: the standard error of the mean of z_t = (a_t − ⟨ℓ⟩ b_t) / mean(b),
-    from :func:`lmpgran.stats.estimate` (statistical inefficiency over the snapshot series).
+    of a ratio of means, :func:`lmpgran.stats.ratio_estimate` of the per-snapshot sums.
     """
     p = _weight_power(per)
     frames = [np.ravel(x) for x in lengths]
-    a = np.array([(x ** (p + 1)).sum() for x in frames])
-    b = np.array([(x ** p).sum() for x in frames])
-    if b.sum() == 0:
+    if not sum(x.size for x in frames):
         raise InputError("lengths: no clusters to average")
-    mean = float(a.sum() / b.sum())
-    spread = estimate((a - mean * b) / b.mean(), warn=False)
-    return Estimate(mean, spread.error, spread.inefficiency, spread.n_eff)
+    numerator = [float((x ** (p + 1)).sum()) for x in frames]
+    denominator = [float((x ** p).sum()) for x in frames]
+    return ratio_estimate(numerator, denominator, name=f"<l> per {per}")
 
 
 def size_pdf(lengths, bins: int = 20, diameter: float = 1.0):

@@ -24,15 +24,17 @@ def steady_values(job: Job) -> dict:
 
 
 def cluster_length(job: Job) -> dict:
-    """<l> of the jammed clusters over the steady snapshots, with a block-average error bar.
+    """Grain-weighted <l> of the jammed clusters over the steady snapshots, with its correlated
+    error bar (lmpgran.stats).
 
     Plane shear only: the paper measures cluster sizes there (the wall flows' l comes from the
     models), so other scenes give no columns.
     """
     import numpy as np
 
-    from ..analysis.clusters import JammedClusters, mean_length
+    from ..analysis.clusters import JammedClusters, mean_length_estimate
     from ..io import load
+    from ..outputs import steady_frames
 
     scene = job.scene
     if scene.kind != "plane-shear":
@@ -40,16 +42,11 @@ def cluster_length(job: Job) -> dict:
     if scene.dump_every is None:
         raise InputError(f"job {job.label!r}: the clusters step needs snapshots; set dump_strain")
     universe = load(job.rundir.dump)
-    strain = np.asarray(universe.trajectory.steps) * scene.shear_rate_value * scene.timestep
-    frames = np.flatnonzero(strain >= scene.transient_strain)
+    frames = steady_frames(universe, job.rundir.record())
     if len(frames) < 2:
         raise InputError(f"job {job.label!r}: fewer than 2 snapshots after the transient strain")
     lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-    # Five blocks of consecutive snapshots, each longer than a cluster's lifetime.
-    chunks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
-    blocks = [mean_length([lengths[i] for i in chunk]) for chunk in chunks]
-    return {"ell": {"mean": mean_length(lengths),
-                    "error": float(np.std(blocks, ddof=1) / math.sqrt(len(blocks)))}}
+    return {"ell": mean_length_estimate(lengths).to_dict()}
 
 
 def model_errors(job: Job) -> dict:
