@@ -41,8 +41,8 @@ from .lammps_env import child_environment, find_mpi_library, lammps_module, mpir
 from .outputs import RunResult, finish, result_of
 from .profiles import truncate_strips
 from .recipes import recipe_for
-from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, promote, read_scene,
-                     write_json)
+from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, ExecutionClock, RunDir, promote,
+                     read_scene, write_json)
 from .scenes import Scene
 from .thermo import truncate_thermo
 
@@ -258,6 +258,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
     cwd = os.getcwd()
     os.chdir(workdir)
     lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    clock = None
     try:
         rank0 = _is_rank_zero(lmp)
         if rank0:  # records of an earlier execution
@@ -268,6 +269,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         if resume:
             found = prepare_resume(workdir) if rank0 else latest_checkpoint(workdir)
         restart = None if found is None else found[0]
+        if rank0:  # this execution's entry in the run's time record
+            clock = ExecutionClock(rundir, ranks=lmp.extract_setting("world_size"), resumed_from=restart)
         deck = render_deck(scene, restart=restart)
         deck_file = rundir.deck if restart is None else rundir.resume_deck
         if rank0 and restart is not None:
@@ -281,8 +284,10 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
         lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
         _run_chunks(lmp, scene, deck.steps, checkpoints, rank0=rank0, progress=progress,
-                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart)
+                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart, clock=clock)
     except tuple(_OUTCOMES.values()) as exc:
+        if clock is not None:
+            clock.update(outcome="stopped" if isinstance(exc, RunStopped) else type(exc).__name__)
         if outcome is not None and rank0:
             write_json(outcome, {"type": type(exc).__name__, "message": str(exc)})
         raise
@@ -292,8 +297,11 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
 
 
 def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, rank0: bool,
-                progress: bool, checkpoint_seconds: float, resumed_from: str | None) -> None:
+                progress: bool, checkpoint_seconds: float, resumed_from: str | None,
+                clock: ExecutionClock | None = None) -> None:
     start = step = int(lmp.extract_global("ntimestep"))
+    if clock is not None:
+        clock.update(start)
     natoms = lmp.get_natoms()
     unit = scene.output_every  # every chunk ends on a multiple, so it may become a checkpoint
     progress_units = max(1, math.ceil(total / PROGRESS_CHUNKS / unit))
@@ -337,6 +345,8 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                 last_health, chunks_unchecked = time.perf_counter(), 0
                 health_seconds += last_health - check_started
                 checks += 1
+                if clock is not None:
+                    clock.update(step)
             else:
                 chunks_unchecked += 1
             if checkpoint:
@@ -354,6 +364,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
     wall = time.perf_counter() - started
     checkpoints.clear_pending()
     if rank0:
+        clock.update(step, outcome="complete")
         RunDir(checkpoints.workdir).write_execution({
             "wall_seconds": wall,
             "steps_run": step - start,

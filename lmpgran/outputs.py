@@ -1,10 +1,20 @@
 """Reading a run back: its result (thermo, steady values, record), and writing run.json.
 
 :func:`finish` turns an execution that reached its last step into a finished run (steady
-report, run.json); :func:`result_of` reads a finished run directory. Neither runs LAMMPS.
+report, run.json with its provenance); :func:`result_of` reads a finished run directory.
+Neither runs LAMMPS.
+
+run.json's ``provenance`` (:func:`provenance_record`) is :func:`lmpgran.provenance.environment`
+(lmpgran version, commit and dirty flag; LAMMPS version and packages; Python and library
+versions; host; timestamp) plus ``command`` (the finishing process's ``sys.argv``),
+``packing_key``, ``seeds``, ``started`` and ``ended`` (UTC), ``executions`` (one entry per
+execution: the first and each resume) and their summed ``wall_seconds`` and ``core_seconds``
+(wall seconds times ranks).
 """
 from __future__ import annotations
 
+import html
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,8 +23,9 @@ import pandas as pd
 from . import __version__
 from .errors import InputError, SimulationError
 from .profiles import read_profiles
+from .provenance import environment
 from .recipes import recipe_for
-from .rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene
+from .rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene, utc_now
 from .scenes import Scene
 from .stats import Estimate
 from .thermo import read_thermo
@@ -47,6 +58,56 @@ class RunResult:
         scene = recorded_scene(self.record["scene"], RUN_RECORD)
         return recipe_for(scene).summary(scene, self.steady, self.record)
 
+    def _repr_html_(self) -> str:
+        """The notebook view: the scene, the steady values with their errors, and provenance."""
+        scene = self.record["scene"]
+        prov = self.record.get("provenance", {})
+        code = prov.get("lmpgran", {})
+        head = {"kind": scene.get("kind"), "directory": str(self.workdir),
+                "lmpgran": f"{code.get('version')} ({(code.get('commit') or 'no commit')[:10]}"
+                           f"{', dirty' if code.get('dirty') else ''})",
+                "wall / core time": f"{prov.get('wall_seconds', self.record['wall_seconds']):.1f} s / "
+                                    f"{prov.get('core_seconds', self.record['wall_seconds']):.1f} s "
+                                    f"({len(prov.get('executions', [])) or 1} execution(s))"}
+        return estimates_html("RunResult", head, self.steady)
+
+
+def estimates_html(title: str, head: dict, estimates: dict[str, Estimate]) -> str:
+    """A compact HTML table: ``head`` as name/value rows, then each estimate as mean ± error
+    with g and n_eff (the notebook view of results)."""
+    rows = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                   f"<td colspan='3' style='text-align:left'>{html.escape(str(v))}</td></tr>"
+                   for k, v in head.items())
+    rows += "<tr><th></th><th>mean ± error</th><th>g</th><th>n_eff</th></tr>" if estimates else ""
+    for name, e in estimates.items():
+        rows += (f"<tr><th style='text-align:left'>{html.escape(name)}</th><td>{e.mean:.4g} ± {e.error:.2g}</td>"
+                 f"<td>{e.inefficiency:.3g}</td><td>{e.n_eff:.0f}</td></tr>")
+    return f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>{rows}</table>"
+
+
+def provenance_record(scene: Scene, rundir: RunDir, executed: dict) -> dict:
+    """The provenance of a finished run (see the module docstring for its fields).
+
+    A run executed by a runner other than lmpgran's engine (a site's ``lmp -in``) has no
+    execution entries of its own; its one entry is made from what that runner recorded.
+    """
+    executions = rundir.executions() or [{
+        "start": None, "end": utc_now(), "wall_seconds": executed["wall_seconds"], "ranks": executed["ranks"],
+        "core_seconds": executed["wall_seconds"] * executed["ranks"], "first_step": None,
+        "steps_run": executed["steps_run"], "resumed_from": executed["resumed_from"], "host": None,
+        "outcome": "complete"}]
+    scene_data = rundir.scene_data() or {}
+    return {
+        **environment(),
+        "command": list(sys.argv),
+        "packing_key": scene_data.get("packing_key"),
+        "seeds": {"seed": scene.seed},
+        "started": executions[0]["start"],
+        "ended": executions[-1]["end"],
+        "executions": executions,
+        "wall_seconds": sum(e["wall_seconds"] for e in executions),
+        "core_seconds": sum(e["core_seconds"] for e in executions),
+    }
 
 
 def finish(scene: Scene, workdir: str | Path) -> RunResult:
@@ -78,8 +139,9 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
         "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
-        "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
+        "steady": {k: v.to_dict() for k, v in steady.items()},
         **reported,
+        "provenance": provenance_record(scene, rundir, executed),
     }
     if rundir.holds_run():
         raise SimulationError(f"{rundir.record_file} appeared while running: two runs share {workdir}")
@@ -95,7 +157,7 @@ def result_of(workdir: str | Path) -> RunResult:
     record = rundir.record()
     if record is None:
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
-    steady = {k: Estimate(v["mean"], v["error"]) for k, v in record["steady"].items()}
+    steady = {k: Estimate.from_dict(v) for k, v in record["steady"].items()}
     columns = recipe_for(recorded_scene(record["scene"], str(rundir.record_file))).thermo_columns
     return RunResult(workdir=workdir, thermo=read_thermo(rundir.thermo, columns), steady=steady,
                      record=record, profiles=read_profiles(workdir))

@@ -16,6 +16,9 @@ A run directory holds everything about one run::
                       pending name, checked healthy, then renamed over the older one)
     log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
     .execute.json     written when the execution reaches the last step
+    executions.json   one entry per execution (the first and each resume): start, end, wall
+                      and core seconds, ranks, steps run, kept up to date as it runs, so that
+                      a killed execution still counts up to its last update
     .outcome.json     the error an MPI rank stopped with, for the process that launched it
     run.json          provenance and steady results, written last: a run is complete iff it
                       exists with status "complete"
@@ -30,6 +33,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
+import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 from .errors import InputError
@@ -53,6 +59,8 @@ LOG_FILE = "log.lammps"
 RESUME_LOG = "log.resume.lammps"
 #: Written by an execution that reached the last step (so only run.json is left to write).
 EXECUTION_RECORD = ".execute.json"
+#: One entry per execution of the run (see :class:`ExecutionClock`).
+EXECUTIONS_FILE = "executions.json"
 #: How an MPI worker's error reaches the process that launched it.
 OUTCOME_FILE = ".outcome.json"
 RUN_RECORD = "run.json"
@@ -146,6 +154,7 @@ class RunDir:
     dump = property(lambda self: self.path / DUMP_FILE)
     contacts = property(lambda self: self.path / CONTACT_DUMP)
     execution_file = property(lambda self: self.path / EXECUTION_RECORD)
+    executions_file = property(lambda self: self.path / EXECUTIONS_FILE)
     outcome_file = property(lambda self: self.path / OUTCOME_FILE)
     record_file = property(lambda self: self.path / RUN_RECORD)
     task_file = property(lambda self: self.path / TASK_STATE)
@@ -199,6 +208,16 @@ class RunDir:
     def clear_execution(self) -> None:
         self.execution_file.unlink(missing_ok=True)
 
+    def executions(self) -> list[dict]:
+        """The entries of every execution so far, oldest first (see :class:`ExecutionClock`)."""
+        data = read_json(self.executions_file)
+        return list(data.get("executions", [])) if data else []
+
+    def record_execution(self, entry: dict) -> None:
+        """Add an execution's entry, or bring it up to date (the entry with its ``start``)."""
+        others = [e for e in self.executions() if e.get("start") != entry["start"]]
+        write_json(self.executions_file, {"executions": [*others, entry]})
+
     def task(self) -> dict | None:
         return read_json(self.task_file)
 
@@ -210,3 +229,36 @@ class RunDir:
 
     def analysis_file(self, step: str) -> Path:
         return self.analysis_dir / f"{step}.json"
+
+
+def utc_now() -> str:
+    """The time now, UTC, ISO 8601 (to the millisecond: two executions never share a start)."""
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+class ExecutionClock:
+    """The entry of one execution in EXECUTIONS_FILE: opened when the execution starts and
+    brought up to date by :meth:`update` (at each checkpoint and health check, and at its end),
+    so that the time of a killed execution counts up to its last update.
+
+    ``outcome`` is None while running (and stays None if the process was killed), then
+    ``"complete"``, ``"stopped"`` (stop signal) or the error's class name.
+    """
+
+    def __init__(self, rundir: RunDir, *, ranks: int, resumed_from: str | None):
+        self.rundir = rundir
+        self._started = time.perf_counter()
+        self.entry = {"start": utc_now(), "end": None, "wall_seconds": 0.0, "ranks": int(ranks),
+                      "core_seconds": 0.0, "first_step": None, "steps_run": 0,
+                      "resumed_from": resumed_from, "host": socket.gethostname(), "outcome": None}
+        rundir.record_execution(self.entry)
+
+    def update(self, step: int | None = None, outcome: str | None = None) -> None:
+        entry = self.entry
+        if step is not None:
+            if entry["first_step"] is None:
+                entry["first_step"] = int(step)
+            entry["steps_run"] = int(step) - entry["first_step"]
+        wall = time.perf_counter() - self._started
+        entry.update(end=utc_now(), wall_seconds=wall, core_seconds=wall * entry["ranks"], outcome=outcome)
+        self.rundir.record_execution(entry)
