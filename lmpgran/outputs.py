@@ -13,7 +13,6 @@ execution: the first and each resume) and their summed ``wall_seconds`` and ``co
 """
 from __future__ import annotations
 
-import html
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import __version__
+from .display import html_table
 from .errors import InputError, SimulationError
 from .profiles import read_profiles
 from .provenance import environment
@@ -63,26 +63,16 @@ class RunResult:
         scene = self.record["scene"]
         prov = self.record.get("provenance", {})
         code = prov.get("lmpgran", {})
-        head = {"kind": scene.get("kind"), "directory": str(self.workdir),
+        shown = ("grains", "inertial_number", "shear_rate", "height", "gravity_number", "wall_velocity",
+                 "strain", "time", "seed")
+        head = {"scene": ", ".join(f"{k}={scene[k]}" for k in shown if scene.get(k) is not None),
+                "directory": str(self.workdir),
                 "lmpgran": f"{code.get('version')} ({(code.get('commit') or 'no commit')[:10]}"
                            f"{', dirty' if code.get('dirty') else ''})",
                 "wall / core time": f"{prov.get('wall_seconds', self.record['wall_seconds']):.1f} s / "
                                     f"{prov.get('core_seconds', self.record['wall_seconds']):.1f} s "
                                     f"({len(prov.get('executions', [])) or 1} execution(s))"}
-        return estimates_html("RunResult", head, self.steady)
-
-
-def estimates_html(title: str, head: dict, estimates: dict[str, Estimate]) -> str:
-    """A compact HTML table: ``head`` as name/value rows, then each estimate as mean ± error
-    with g and n_eff (the notebook view of results)."""
-    rows = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
-                   f"<td colspan='3' style='text-align:left'>{html.escape(str(v))}</td></tr>"
-                   for k, v in head.items())
-    rows += "<tr><th></th><th>mean ± error</th><th>g</th><th>n_eff</th></tr>" if estimates else ""
-    for name, e in estimates.items():
-        rows += (f"<tr><th style='text-align:left'>{html.escape(name)}</th><td>{e.mean:.4g} ± {e.error:.2g}</td>"
-                 f"<td>{e.inefficiency:.3g}</td><td>{e.n_eff:.0f}</td></tr>")
-    return f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>{rows}</table>"
+        return html_table(f"RunResult: {scene.get('kind')}", head, self.steady)
 
 
 def provenance_record(scene: Scene, rundir: RunDir, executed: dict) -> dict:

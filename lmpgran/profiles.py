@@ -171,7 +171,8 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
 
     ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
     bottom wall's centre line), ``phi``, ``vx``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy`` (compressive
-    positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
+    positive; ``P`` = ``sigma_yy``), ``mu`` = -sigma_xy/sigma_yy (the sign of the shear rate
+    in steady flow: docs/physics.md), ``shear_rate`` = d vx/dy,
     ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window), ``flow`` (strip clear of the wall
     grains' mean radius) and ``reported`` (a flowing strip that met the recording target
     ``scene.record_strain``). ``attrs`` hold the number of blocks and the window time.
@@ -199,7 +200,7 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
         for a in ("xx", "yy", "xy"):
             out[f"sigma_{a}"] = -sums[f"s_{a}"] / strip_area
         out["P"] = out["sigma_yy"]
-        out["mu"] = np.abs(out["sigma_xy"]) / out["sigma_yy"]
+        out["mu"] = -out["sigma_xy"] / out["sigma_yy"]
         out["shear_rate"] = np.gradient(out["vx"].to_numpy(), out["y"].to_numpy())
         out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
     out["strain"] = np.abs(out["shear_rate"]) * window_time
@@ -239,10 +240,12 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
         "vx": steady_rows["vx"],
         "gap": steady_rows["gap"],
         # Contact forces per unit length: the grains push the top wall up (+) and the bottom
-        # wall down (-); wall shear stresses are the x forces the grains put on each wall.
+        # wall down (-). The wall shear stresses are tau = -sigma_xy at each wall, the x force
+        # per length the grains put on the bottom wall and minus that on the top one, so that
+        # tau has the sign of the shear rate there (docs/physics.md, sign convention).
         "top_wall_pressure": steady_rows["Fy_top"] / length,
         "bottom_wall_pressure": -steady_rows["Fy_bottom"] / length,
-        "top_wall_shear": steady_rows["Fx_top"] / length,
+        "top_wall_shear": -steady_rows["Fx_top"] / length,
         "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
     }
     steady = {name: block_average(values.to_numpy()) for name, values in series.items()}

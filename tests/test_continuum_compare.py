@@ -63,8 +63,8 @@ def test_compare_drops_empty_strips_and_sorts(psg_profile):
 
 
 def test_compare_takes_an_in_situ_profile_of_abs_mu():
-    """mu = |sigma_xy|/sigma_yy (as the wall runs' in-situ profiles give it), no P column: P
-    comes from sigma_yy and the sign of sigma_xy restores the sign change of mu at the centre."""
+    """mu = |sigma_xy|/sigma_yy (as the wall runs' profiles gave it before the sign convention),
+    no P column: P comes from sigma_yy and the sign of -sigma_xy restores the sign change of mu."""
     y, mu, P = cases.poiseuille()
     signed = cases.synthetic_profile(y, mu, P)
     in_situ = signed.drop(columns="P").assign(mu=np.abs(mu))

@@ -388,7 +388,7 @@ def test_poiseuille_flow_has_a_centre_plug(tmp_path):
     result = run(scene, tmp_path / "r", progress=False)
     assert result.record["steady_state"]["detected"]
     flow = result.profiles[result.profiles["flow"]]
-    centre = flow[flow["mu"] < 0.15]  # below the yield stress ratio: the plug
+    centre = flow[flow["mu"].abs() < 0.15]  # below the yield stress ratio: the plug
     assert len(centre) >= 3
     assert centre["I"].max() < 0.2 * flow["I"].max()
     assert flow["vx"].idxmax() in centre.index  # the plug moves fastest

@@ -26,9 +26,9 @@ pytestmark = pytest.mark.lammps
 
 REPO = Path(lmpgran.__file__).resolve().parent.parent
 SCENE = PlaneShear(grains=200, inertial_number=0.1, strain=1.5, transient_strain=0.3,
-                   checkpoint_strain=0.3, seed=5)
+                   checkpoint_strain=0.3, seed=3)
 ARGS = ["run", "plane-shear", "--grains", "200", "--I", "0.1", "--strain", "1.5", "--transient", "0.3",
-        "--checkpoint-strain", "0.3", "--seed", "5", "--no-progress"]
+        "--checkpoint-strain", "0.3", "--seed", "3", "--no-progress"]
 
 
 def wait_for(condition, timeout=120.0):
@@ -74,7 +74,7 @@ def test_every_provenance_field(killed_and_resumed):
     assert prov["host"]["name"] == prov["executions"][0]["host"] == prov["executions"][1]["host"]
     assert prov["command"] == sys.argv  # the process that finished the run (this one)
     assert prov["packing_key"] == prepare_packing(SCENE).key == RunDir(result.workdir).scene_data()["packing_key"]
-    assert prov["seeds"] == {"seed": 5}
+    assert prov["seeds"] == {"seed": 3}
     started, ended, stamp = (datetime.fromisoformat(prov[k]) for k in ("started", "ended", "timestamp"))
     assert started.tzinfo is not None and started < ended and ended.replace(microsecond=0) <= stamp
 

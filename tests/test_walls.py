@@ -278,18 +278,20 @@ def test_top_wall_holds_its_pressure(request, name):
 def test_psg_bottom_wall_carries_wall_pressure_plus_weight(psg):
     expected = PSG.wall_pressure + weight_per_length(psg)
     assert psg.steady["bottom_wall_pressure"].mean == pytest.approx(expected, rel=0.01)
-    # The walls' shear forces balance each other (no body force along x).
+    # The walls' shear forces balance each other (no body force along x): tau = -sigma_xy is
+    # the same at both walls, positive in the direction of the imposed shear.
     top, bottom = psg.steady["top_wall_shear"].mean, psg.steady["bottom_wall_shear"].mean
-    assert top < 0 < bottom and -top == pytest.approx(bottom, rel=0.05)
+    assert 0 < top and 0 < bottom and top == pytest.approx(bottom, rel=0.05)
 
 
 @pytest.mark.lammps
 def test_pf_wall_shear_stress_balances_gravity(pf):
-    # Total body force over the two walls: each carries W / (2 L_x).
+    # Total body force over the two walls: each carries W / (2 L_x). tau = -sigma_xy has the
+    # sign of the shear rate: > 0 at the bottom wall, < 0 at the top one.
     half = weight_per_length(pf) / 2
     top, bottom = pf.steady["top_wall_shear"].mean, pf.steady["bottom_wall_shear"].mean
-    assert top + bottom == pytest.approx(2 * half, rel=0.02)
-    assert top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
+    assert bottom - top == pytest.approx(2 * half, rel=0.02)
+    assert -top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
     assert pf.steady["bottom_wall_pressure"].mean == pytest.approx(1.0, rel=0.02)
 
 
@@ -299,7 +301,7 @@ def test_psg_profiles_balance_momentum(psg):
     rho_g_phi = PSG.gravity * w["phi"].mean()
     assert slope(w, "sigma_yy") == pytest.approx(-rho_g_phi, rel=0.05)
     assert (w["sigma_xy"] - w["sigma_xy"].mean()).abs().max() < 0.05 * abs(w["sigma_xy"].mean())
-    assert abs(w["sigma_xy"].mean()) == pytest.approx(-psg.steady["top_wall_shear"].mean, rel=0.05)
+    assert -w["sigma_xy"].mean() == pytest.approx(psg.steady["top_wall_shear"].mean, rel=0.05)
     # The top of the layer carries P_w, sigma_yy grows with the weight above.
     assert np.all(np.diff(w["sigma_yy"]) < 0)
     assert np.all(np.diff(w["vx"]) > 0)  # velocity profile monotonic
@@ -329,7 +331,7 @@ def test_profiles_frame_and_recording_target(request, name):
     for column in ("y", "phi", "vx", "sigma_xx", "sigma_yy", "sigma_xy", "mu", "shear_rate", "I", "strain", "reported"):
         assert column in p
     flow = p[p["flow"]]
-    assert np.allclose(flow["mu"], np.abs(flow["sigma_xy"]) / flow["sigma_yy"])
+    assert np.allclose(flow["mu"], -flow["sigma_xy"] / flow["sigma_yy"])
     assert np.allclose(flow["I"], np.abs(flow["shear_rate"]) / np.sqrt(flow["sigma_yy"]), equal_nan=True)
     recording = result.record["recording"]
     assert recording["checked"] and recording["target_strain"] == 5.0

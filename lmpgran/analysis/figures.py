@@ -1,7 +1,9 @@
-"""Figures of the analyses (Kharel & Rognon Figs. 2 and 4), as PNG.
+"""Figures of the analyses (Kharel & Rognon Figs. 2 and 4).
 
-Importing this module leaves matplotlib's backend alone (a notebook keeps its own); without a
-display, matplotlib itself falls back to the non-interactive Agg when a figure is saved.
+Each function returns the matplotlib Figure; given a ``path`` it also writes it there as PNG
+and closes it in pyplot (the Figure stays usable: a notebook shows it once, as the cell's
+value). Importing this module leaves matplotlib's backend alone (a notebook keeps its own);
+without a display, matplotlib itself falls back to the non-interactive Agg when a figure is saved.
 """
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import EllipseCollection, PolyCollection
+from matplotlib.figure import Figure
 
 from .clusters import SizeFit, size_pdf
 from .neighbours import Triangulation, minimum_image
@@ -38,7 +41,7 @@ def _scale(values, shear_rate):
     return scaled, limit, ("/ γ̇" if shear_rate else "")
 
 
-def gradient_maps(tri: Triangulation, radius, F, path, shear_rate=None) -> Path:
+def gradient_maps(tri: Triangulation, radius, F, path=None, shear_rate=None) -> Figure:
     """Per-grain maps of F_xy (shear orthogonal to the flow) and F_yx (parallel to it)."""
     fig, axes = plt.subplots(1, 2, figsize=(13, 6), constrained_layout=True)
     for ax, (a, b), name in zip(axes, ((0, 1), (1, 0)), ("F_xy", "F_yx")):
@@ -48,7 +51,7 @@ def gradient_maps(tri: Triangulation, radius, F, path, shear_rate=None) -> Path:
     return _save(fig, path)
 
 
-def vorticity_map(tri: Triangulation, radius, vorticity, path, shear_rate=None) -> Path:
+def vorticity_map(tri: Triangulation, radius, vorticity, path=None, shear_rate=None) -> Figure:
     """Per-grain vorticity ω = ½(F_xy − F_yx); rigid clusters show ω ≈ γ̇/2."""
     fig, ax = plt.subplots(figsize=(7, 6), constrained_layout=True)
     values, limit, unit = _scale(vorticity, shear_rate)
@@ -57,7 +60,7 @@ def vorticity_map(tri: Triangulation, radius, vorticity, path, shear_rate=None) 
     return _save(fig, path)
 
 
-def triplet_map(tri: Triangulation, dv_max, jammed, path) -> Path:
+def triplet_map(tri: Triangulation, dv_max, jammed, path=None) -> Figure:
     """Triplets coloured by |Δv|max, the jammed ones in dark blue (Fig. 2e-f)."""
     grains = tri.points[: tri.n]
     t = tri.owner[tri.triangles]
@@ -92,7 +95,7 @@ def triplet_map(tri: Triangulation, dv_max, jammed, path) -> Path:
     return _save(fig, path)
 
 
-def cluster_pdf(runs, path, diameter=1.0) -> Path:
+def cluster_pdf(runs, path=None, diameter=1.0) -> Figure:
     """PDF of cluster length ℓ for each run, log-log, with its cut-off power-law fit (Fig. 4a).
 
     ``runs``: list of (label, lengths, SizeFit or None).
@@ -118,7 +121,7 @@ def cluster_pdf(runs, path, diameter=1.0) -> Path:
     return _save(fig, path)
 
 
-def length_vs_inertial_number(inertial_numbers, series, path, diameter=1.0) -> Path:
+def length_vs_inertial_number(inertial_numbers, series, path=None, diameter=1.0) -> Figure:
     """⟨ℓ⟩ against I on log-log axes, with fits ⟨ℓ⟩ = k·d/I^α (Fig. 4b inset).
 
     ``series``: {label: (mean lengths, LengthScaling or None)}.
@@ -137,10 +140,12 @@ def length_vs_inertial_number(inertial_numbers, series, path, diameter=1.0) -> P
     return _save(fig, path)
 
 
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+def _save(fig: Figure, path) -> Figure:
+    """Write ``fig`` to ``path`` (if given) and let pyplot forget it; return it."""
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+    return fig
 

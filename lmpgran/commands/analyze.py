@@ -197,11 +197,10 @@ def _plot_maps(args) -> int:
     radius = ts.data["radius"][grains.ix]
     step = ts.data["step"]
     out = args.out
-    paths = [
-        figures.gradient_maps(tri, radius, F, out / f"gradient_step{step}.png", shear_rate),
-        figures.triplet_map(tri, found.dv_max, found.jammed, out / f"triplets_step{step}.png"),
-        figures.vorticity_map(tri, radius, vorticity(F), out / f"vorticity_step{step}.png", shear_rate),
-    ]
+    paths = [out / f"{name}_step{step}.png" for name in ("gradient", "triplets", "vorticity")]
+    figures.gradient_maps(tri, radius, F, paths[0], shear_rate)
+    figures.triplet_map(tri, found.dv_max, found.jammed, paths[1])
+    figures.vorticity_map(tri, radius, vorticity(F), paths[2], shear_rate)
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
@@ -236,7 +235,8 @@ def _plot_clusters(args) -> int:
             for per in means:
                 means[per].append(mean_length(lengths, per=per))
     diameter = float(np.mean(diameters))
-    paths = [figures.cluster_pdf(runs, args.out / "cluster_pdf.png", diameter)]
+    paths = [args.out / "cluster_pdf.png"]
+    figures.cluster_pdf(runs, paths[0], diameter)
     if len(inertial) >= 2:
         series = {}
         for per, label in (("cluster", "⟨ℓ⟩ per cluster"), ("grain", "⟨ℓ⟩ per jammed grain")):
@@ -244,6 +244,7 @@ def _plot_clusters(args) -> int:
             series[label] = (means[per], scaling)
             print(f"{label}: <l> = k d / I^alpha, alpha = {scaling.alpha:.3f} +- {scaling.alpha_err:.3f},"
                   f" k = {scaling.k:.3g}")
-        paths.append(figures.length_vs_inertial_number(inertial, series, args.out / "length_vs_I.png", diameter))
+        paths.append(args.out / "length_vs_I.png")
+        figures.length_vs_inertial_number(inertial, series, paths[-1], diameter)
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

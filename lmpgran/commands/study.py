@@ -17,7 +17,9 @@ def register(subparsers) -> None:
     def action(name: str, help: str, func, *, study: bool = True):
         a = sub.add_parser(name, help=help)
         if study:
-            a.add_argument("file", type=Path, help="a study file (workflows/*.toml) or a submission's jobs.json")
+            a.add_argument("file", type=Path, nargs="?",
+                           help="a study file (workflows/*.toml) or a submission's jobs.json "
+                                "(default: the one in the working directory)")
             a.add_argument("--root", type=Path, help="where the study's jobs live (default: studies/<name>)")
         a.set_defaults(func=func)
         return a
@@ -104,7 +106,7 @@ def _submit(args) -> int:
     record = submit(study, options)
     print(f"{study.name}: queued {record['tasks']} simulation task(s) as {record['simulations']}, "
           f"analysis {record['analysis']}, aggregation {record['aggregation']}")
-    print(f"scripts and logs in {record['submission']}; follow with: lmpgran study status {args.file}")
+    print(f"scripts and logs in {record['submission']}; follow with: lmpgran study status {study.source}")
     return 0
 
 

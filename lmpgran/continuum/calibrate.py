@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
+from ..display import html_table
 from ..errors import InputError
-from ..stats import statistical_inefficiency
+from ..stats import Estimate, statistical_inefficiency
 from .compare import Comparison, compare, log_errors, measure_noise_floor, measured
 from .models import DEFAULT_LAW, MODELS
 
@@ -38,6 +39,13 @@ class NonlocalFit:
     inefficiency: float
     at_bound: bool
     comparisons: list[Comparison]
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the fitted parameter with its error, and how well it fits."""
+        return html_table(f"NonlocalFit: {self.model}", {
+            "log rms": self.log_rms, "scored strips": self.n_layers, "profiles": len(self.comparisons),
+            "at a bound": self.at_bound},
+            {self.parameter: Estimate(self.value, self.error, self.inefficiency, self.n_layers / self.inefficiency)})
 
 
 def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=None,

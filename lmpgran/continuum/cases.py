@@ -35,7 +35,8 @@ def synthetic_profile(y, mu, P, scatter: float = 0.15, floor: float = 1e-6,
     ``options`` such as ``A=0.3``) with log-normal scatter.
 
     It has the columns of a measured profile (y, phi, vx, shear_rate, sigma_xx, sigma_yy,
-    sigma_xy, mu, P, I) so that figures and comparisons can be shown without a DEM run.
+    sigma_xy, mu, P, I) and their signs (sigma_xy = -mu P, compressive positive, and mu with
+    the sign of the shear rate), so that figures and comparisons can be shown without a DEM run.
     """
     rng = np.random.default_rng(seed)
     I = model(y, mu, P, **options).I * np.exp(scatter * rng.standard_normal(y.size)) + floor
@@ -43,7 +44,7 @@ def synthetic_profile(y, mu, P, scatter: float = 0.15, floor: float = 1e-6,
     vx = np.concatenate([[0.0], np.cumsum(0.5 * (shear_rate[1:] + shear_rate[:-1])
                                           * np.diff(y))])
     return pd.DataFrame(dict(y=y, phi=np.full_like(y, 0.8), vx=vx, shear_rate=shear_rate,
-                             sigma_xx=P, sigma_yy=P, sigma_xy=mu * P, mu=mu, P=P, I=I))
+                             sigma_xx=P, sigma_yy=P, sigma_xy=-mu * P, mu=mu, P=P, I=I))
 
 
 def _strips(H: float) -> np.ndarray:

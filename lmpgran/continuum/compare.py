@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..display import html_table
 from ..errors import InputError
 from .models import DEFAULT_LAW, MODELS, ModelResult
 from .rheology import LocalRheology
@@ -57,6 +58,14 @@ class Comparison:
     def results(self) -> dict[str, ModelResult]:
         return next(iter(self.by_law.values()))
 
+    def _repr_html_(self) -> str:
+        """The notebook view: the floor, the mean lengths and each model's errors."""
+        scores = self.errors[["law", "log_rms", "rel_l2", "n_layers", "mean_length"]]
+        return html_table("Comparison", {
+            "strips": len(self.profile), "noise floor": f"{self.noise_floor:.3g} ({self.floor_source})",
+            "<xi>": self.mean_xi if self.mean_xi is not None else "–",
+            "<l>": self.mean_ell if self.mean_ell is not None else "–"}, table=scores)
+
 
 @dataclass(frozen=True)
 class Measured:
@@ -74,8 +83,9 @@ def measured(profile: pd.DataFrame) -> Measured:
     """Check a strip profile and extract what the models and the scores use.
 
     y, mu, P and I are used, with P taken from ``sigma_yy`` when there is no P column. mu gets
-    the sign of ``sigma_xy`` when that column exists, so that a profile of |mu| still shows
-    where the shear stress changes sign. Strips with NaN in y, mu or P (empty strips) are
+    the sign of tau = -sigma_xy when that column exists (the sign convention of
+    docs/physics.md: mu has the sign of the shear rate), so that a profile of |mu| gives the
+    same signed mu as one that follows the convention. Strips with NaN in y, mu or P (empty strips) are
     dropped and rows are sorted by y.
     """
     if not isinstance(profile, pd.DataFrame):
@@ -88,7 +98,7 @@ def measured(profile: pd.DataFrame) -> Measured:
     data = data.reset_index(drop=True)
     y, mu, P = (data[c].to_numpy(dtype=float) for c in ("y", "mu", P_column))
     if "sigma_xy" in data.columns:
-        sign = np.sign(data["sigma_xy"].to_numpy(dtype=float))
+        sign = -np.sign(data["sigma_xy"].to_numpy(dtype=float))
         mu = np.where(sign != 0, np.abs(mu) * sign, mu)
     I = np.abs(data["I"].to_numpy(dtype=float))
     usable = np.isfinite(I)

@@ -1,8 +1,9 @@
 """The paper's model figures: panels (c)-(e) of Figs. 6 and 7, and Fig. 8.
 
 Measured values are symbols; the local law is dotted, the cooperative model dashed and the
-cluster model solid, as in the paper. Functions take :class:`~.compare.Comparison` objects,
-return the matplotlib Figure and write a PNG when given a path.
+cluster model solid, as in the paper. Functions take :class:`~.compare.Comparison` objects and
+return the matplotlib Figure; given a path they also write it there as PNG and close it in
+pyplot (the Figure stays usable: a notebook shows it once, as the cell's value).
 """
 from __future__ import annotations
 
@@ -65,6 +66,7 @@ def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, pat
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=130)
+        plt.close(fig)
     return fig
 
 
@@ -88,4 +90,5 @@ def mean_lengths_figure(comparisons, labels=None, path=None, markers=MARKERS):
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=130)
+        plt.close(fig)
     return fig

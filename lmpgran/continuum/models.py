@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..display import html_table
 from ..errors import InputError
 from . import core
 from .rheology import LocalRheology
@@ -47,6 +48,14 @@ class ModelResult:
     length: np.ndarray
     mean_length: float
     info: dict = field(default_factory=dict)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the model, its mean length and how its solve went."""
+        info = {k: self.info[k] for k in ("converged", "iterations", "residual") if k in self.info}
+        return html_table(f"ModelResult: {self.model}", {
+            "points": self.y.size, "y": f"{self.y.min():.4g} .. {self.y.max():.4g}",
+            "I": f"{np.nanmin(self.I):.3g} .. {np.nanmax(self.I):.3g}",
+            "mean length": self.mean_length, **info})
 
 
 def local(y, mu, P, law: LocalRheology = DEFAULT_LAW, d: float = 1.0,

@@ -19,7 +19,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import curve_fit
 
+from ..display import html_table
 from ..errors import InputError
+from ..stats import Estimate
 
 
 def _check(**values):
@@ -155,6 +157,13 @@ class LocalFit:
     @property
     def law(self):
         return FORMS[self.form][0](**self.values)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: each parameter with its standard error, and the fit's quality."""
+        return html_table(f"LocalFit: {self.form}", {
+            "points": self.n, "I range": f"{self.I_range[0]:.3g} .. {self.I_range[1]:.3g}",
+            "chi2 / dof": self.chi2_dof, "AIC": self.aic},
+            {name: Estimate(value, self.errors[name]) for name, value in self.values.items()})
 
 
 def fit_rheology(I, mu=None, sigma=None, *, form: str = "line", I_range=(0.0, np.inf),

@@ -5,7 +5,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..rundir import atomic, read_json, write_json
-from .points import Job, Study, flatten
+from .points import Job, Study
+from .rows import PROVENANCE_COLUMNS, analysis_results, job_row
 from .state import run_complete
 from .steps import step_function
 
@@ -22,12 +23,6 @@ def analyze_job(job: Job, *, redo: bool = False) -> dict[str, dict]:
         if redo or not path.exists():
             write_json(path, step_function(step)(job))
     return analysis_results(job)
-
-
-def analysis_results(job: Job) -> dict[str, dict]:
-    """The results of the job's analysis steps that have run, by step."""
-    results = {step: read_json(job.rundir.analysis_file(step)) for step in job.steps}
-    return {step: values for step, values in results.items() if values is not None}
 
 
 def analyze(study: Study) -> tuple[int, list[str], dict[str, str]]:
@@ -48,47 +43,38 @@ def analyze(study: Study) -> tuple[int, list[str], dict[str, str]]:
     return done, missing, failed
 
 
-def _columns(results: dict[str, dict]) -> dict[str, float]:
-    out, source = {}, {}
-    for step, values in results.items():
-        for name, value in values.items():
-            if name in source:
-                raise InputError(f"analysis steps {source[name]!r} and {step!r} both give {name!r}")
-            source[name] = step
-            if isinstance(value, dict):
-                out[name], out[f"{name}_err"] = value.get("mean"), value.get("error")
-            else:
-                out[name] = value
-    return out
-
-
 def collect(study: Study, *, write: bool = True, figures: bool = True) -> dict[str, "pd.DataFrame"]:
     """Merge every analysed job into tables: one row per job, one table per scene kind.
 
-    Columns: the job's label and hash, the scene parameters that vary within the kind, then
-    every analysis result (``x`` and ``x_err``). Written to ``<root>/results/<kind>.csv``, with
+    Columns: the job's label, the scene parameters that vary within the kind, then every
+    analysis result (``x``, ``x_err`` and ``x_n_eff``), the job's hash and its run's
+    provenance (lmpgran version, commit and dirty flag, LAMMPS version, host, executions and
+    their summed wall and core seconds). Written to ``<root>/results/<kind>.csv``, with
     a figure of each result against the measured I where there is one.
     """
     import pandas as pd
 
     rows = []
     for job in study.jobs:
-        row = {"label": job.label, "job": job.key, "kind": job.scene.kind, "done": run_complete(job)}
-        row.update({f"scene.{k}": v for k, v in flatten(job.scene.to_dict()).items() if k != "kind"})
-        if row["done"]:
+        error = None
+        if run_complete(job):
             try:
                 analyze_job(job)
             except Exception as exc:  # the row keeps the steps that ran, and says why not the rest
-                row["analysis_error"] = f"{type(exc).__name__}: {exc}"
-            row.update(_columns(analysis_results(job)))
-        rows.append(row)
+                error = f"{type(exc).__name__}: {exc}"
+        rows.append(job_row(job, analysis_results(job)))
+        if error:
+            rows[-1]["analysis_error"] = error
     tables = {}
     for kind, table in pd.DataFrame(rows).groupby("kind", sort=False):
-        table = table.dropna(axis="columns", how="all")  # results other kinds give
+        # Drop the results other kinds give; an estimate keeps its n_eff even where not known.
+        empty = set(table.columns[table.isna().all()])
+        table = table.drop(columns=[c for c in empty if not (c.endswith("_n_eff") and f"{c[:-6]}_err" not in empty)])
         params = [c for c in table if c.startswith("scene.") and table[c].astype(str).nunique() > 1]
         results = [c for c in table if c not in params and not c.startswith("scene.")
-                   and c not in ("label", "job", "kind", "done")]
-        table = table[["label", *params, "done", *results, "job"]].rename(
+                   and c not in ("label", "job", "kind", "done", *PROVENANCE_COLUMNS)]
+        provenance = [c for c in PROVENANCE_COLUMNS if c in table]
+        table = table[["label", *params, "done", *results, "job", *provenance]].rename(
             columns={c: c.removeprefix("scene.") for c in params})
         tables[kind] = table.sort_values([c.removeprefix("scene.") for c in params] or ["label"]) \
             .reset_index(drop=True)

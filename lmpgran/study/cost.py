@@ -20,7 +20,9 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
            "atom_steps": atom_steps, "core_hours": atom_steps / rate / 3600.0}
     record = job.rundir.record()
     if job.rundir.is_complete():
-        out["measured_core_hours"] = record["wall_seconds"] * record["ranks"] / 3600.0
+        # Every execution of a resumed run counts (older records: the last one only).
+        core = record.get("provenance", {}).get("core_seconds", record["wall_seconds"] * record["ranks"])
+        out["measured_core_hours"] = core / 3600.0
     return out
 
 

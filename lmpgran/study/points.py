@@ -30,10 +30,12 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..display import html_table
 from ..errors import InputError
 from ..identity import scene_key
 from ..rundir import RunDir, read_json, write_json
 from ..scenes import read_toml, scene_from_dict
+from .rows import flatten, job_row
 
 STUDY_KEYS = {
     "study": {"name", "description"},
@@ -49,7 +51,8 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 #: Analysis steps by name: "module:function", imported when used so that the analysis code
 #: (downstream of the engine) is loaded only by the jobs that need it. A step is called as
 #: ``function(job)`` once the job's run is complete, and returns a flat mapping of results:
-#: a number, or {"mean": x, "error": dx}. Each result becomes a column of the collected tables.
+#: a number, or an estimate as ``Estimate.to_dict()`` gives it. Each result becomes a column (an
+#: estimate: ``x``, ``x_err``, ``x_n_eff``) of the collected tables.
 ANALYSIS_STEPS: dict[str, str] = {
     "steady": "lmpgran.study.steps:steady_values",
     "clusters": "lmpgran.study.steps:cluster_length",
@@ -107,6 +110,24 @@ class Study:
                 return job
         raise InputError(f"job: no job {key_or_index!r} in {self.source}")
 
+    def to_dataframe(self) -> "pd.DataFrame":
+        """One row per state point, indexed by job key (as signac's ``Project.to_dataframe``):
+        ``label``, ``kind``, ``done``, every scene parameter as ``scene.<name>``, the results
+        that exist (the run's steady values and the analysis steps that have run) as ``x``,
+        ``x_err``, ``x_n_eff``, and the run's provenance (commit, versions, summed time).
+        Nothing is run or analysed (``lmpgran.study.collect`` analyses first)."""
+        import pandas as pd
+
+        return pd.DataFrame([job_row(job) for job in self.jobs]).set_index("job")
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the study, and how many of its jobs are done."""
+        done = sum(job.rundir.is_complete() for job in self.jobs)
+        kinds = ", ".join(sorted({job.scene.kind for job in self.jobs}))
+        return html_table(f"Study {self.name}", {
+            "source": self.source, "root": self.root, "kinds": kinds,
+            "jobs": f"{len(self.jobs)} ({done} done)", "description": self.description})
+
 
 def _table(table: Any, where: str) -> dict:
     if not isinstance(table, dict):
@@ -119,16 +140,6 @@ def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
     if unknown:
         raise InputError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
     return table
-
-
-def flatten(table: dict, prefix: str = "") -> dict[str, Any]:
-    out = {}
-    for key, value in table.items():
-        if isinstance(value, dict):
-            out.update(flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
 
 
 def _merged(base: dict, overrides: dict[str, Any]) -> dict:
@@ -272,9 +283,30 @@ def load_manifest(path: str | Path) -> Study:
                  description=data.get("description", ""), resources=data.get("resources", {}))
 
 
-def open_study(path: str | Path, root: str | Path | None = None) -> Study:
-    """A study from its TOML file, or from a manifest (``jobs.json``) written at submission."""
-    path = Path(path)
+def find_study(directory: str | Path | None = None) -> Path:
+    """The one study in ``directory`` (default: the working directory), as signac-flow and row
+    find their project: a TOML file with a ``[study]`` table, or a manifest (``jobs.json``).
+    None or several is an InputError naming what was found."""
+    import tomllib
+
+    directory = Path.cwd() if directory is None else Path(directory)
+    found = [directory / MANIFEST] if (directory / MANIFEST).is_file() else []
+    for path in sorted(directory.glob("*.toml")):
+        try:
+            if isinstance(tomllib.loads(path.read_text()).get("study"), dict):
+                found.append(path)
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue  # not a study file
+    if len(found) != 1:
+        what = "no study file" if not found else f"{len(found)} studies ({', '.join(p.name for p in found)})"
+        raise InputError(f"study file: {what} in {directory}; give one (a workflows/*.toml or a jobs.json)")
+    return found[0]
+
+
+def open_study(path: str | Path | None = None, root: str | Path | None = None) -> Study:
+    """A study from its TOML file, or from a manifest (``jobs.json``) written at submission;
+    without ``path``, the one study of the working directory (:func:`find_study`)."""
+    path = find_study() if path is None else Path(path)
     if path.suffix == ".json":
         if root is not None:
             raise InputError("--root: a manifest already names its root")

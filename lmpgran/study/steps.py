@@ -1,12 +1,12 @@
 """The analysis steps a study can run on each finished job (named in ANALYSIS_STEPS).
 
 A step is called as ``function(job)`` once the job's run is complete, and returns a flat
-mapping of results: a number, or {"mean": x, "error": dx}.
+mapping of results: a number, or an estimate in its one JSON shape,
+``Estimate.to_dict()`` (``{"mean", "error", "inefficiency", "n_eff"}``, lmpgran.stats).
 """
 from __future__ import annotations
 
 import importlib
-import math
 from typing import Callable
 
 from ..errors import InputError
@@ -19,19 +19,20 @@ def step_function(name: str) -> Callable[[Job], dict]:
 
 
 def steady_values(job: Job) -> dict:
-    """The run's steady-state block averages (mu, phi, I, Pxx, Pyy for plane shear)."""
+    """The run's steady-state estimates (mu, phi, I, Pxx, Pyy for plane shear), as run.json has them."""
     return dict((job.rundir.record() or {}).get("steady", {}))
 
 
 def cluster_length(job: Job) -> dict:
-    """<l> of the jammed clusters over the steady snapshots, with a block-average error bar.
+    """<l> of the jammed clusters over the steady snapshots (grain-weighted), with its
+    snapshot-correlated error bar (lmpgran.analysis.clusters.mean_length_estimate).
 
     Plane shear only: the paper measures cluster sizes there (the wall flows' l comes from the
     models), so other scenes give no columns.
     """
     import numpy as np
 
-    from ..analysis.clusters import JammedClusters, mean_length
+    from ..analysis.clusters import JammedClusters, mean_length_estimate
     from ..io import load
 
     scene = job.scene
@@ -45,11 +46,7 @@ def cluster_length(job: Job) -> dict:
     if len(frames) < 2:
         raise InputError(f"job {job.label!r}: fewer than 2 snapshots after the transient strain")
     lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-    # Five blocks of consecutive snapshots, each longer than a cluster's lifetime.
-    chunks = np.array_split(np.arange(len(lengths)), min(5, len(lengths)))
-    blocks = [mean_length([lengths[i] for i in chunk]) for chunk in chunks]
-    return {"ell": {"mean": mean_length(lengths),
-                    "error": float(np.std(blocks, ddof=1) / math.sqrt(len(blocks)))}}
+    return {"ell": mean_length_estimate(lengths).to_dict()}
 
 
 def model_errors(job: Job) -> dict:
