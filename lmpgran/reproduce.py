@@ -259,9 +259,37 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     lines += ["", f"Cost: the {len(records)} runs in this directory took {wall / 60:.1f} min of wall time "
                   f"({atom_steps:.3g} atom-steps); this report took {time.perf_counter() - started:.0f} s "
                   "to build, reusing the runs already finished here."]
+    lines += section_provenance(records)
     report = out / "report.md"
     write_text(report, "\n".join(lines) + "\n")
     return report
+
+
+def section_provenance(records: list[dict]) -> list[str]:
+    """Which code made the numbers: the runs of each lmpgran commit and LAMMPS version, their
+    summed core time (every execution of a resumed run), and this report's own environment."""
+    from .provenance import environment
+    from .study.rows import provenance_columns
+
+    made = pd.DataFrame([provenance_columns(r) for r in records])
+    if made.empty:
+        return []
+    made["commit"] = made["commit"].fillna("unknown").str[:12]
+    made["dirty"] = made["dirty"].map({True: "yes", False: "no"}).fillna("unknown")
+    made["core_hours"] = made["core_seconds"].fillna(0) / 3600
+    groups = made.groupby(["lmpgran_version", "commit", "dirty", "lammps_version"], dropna=False)
+    table = groups.agg(runs=("core_hours", "size"), core_hours=("core_hours", "sum")).reset_index()
+    here = environment()
+    libraries = ", ".join(f"{name} {version}" for name, version in here["libraries"].items())
+    return ["", "## Provenance", "",
+            "Every run above was made by one of these lmpgran commits (\"dirty\": with uncommitted "
+            "changes) and LAMMPS versions; each run's run.json holds its full record "
+            "(`provenance`: versions, host, command line, packing key, seeds, executions).", "",
+            _table(table.rename(columns={"lmpgran_version": "lmpgran", "lammps_version": "LAMMPS",
+                                         "core_hours": "core-hours"})), "",
+            f"This report: lmpgran {here['lmpgran']['version']} at {here['lmpgran']['commit'] or 'no commit'}"
+            f"{' (dirty)' if here['lmpgran']['dirty'] else ''}, Python {here['python']}, {libraries}, "
+            f"on {here['host']['name']} at {here['timestamp']}."]
 
 
 def section_fig1(result, figures: Path) -> list[str]:

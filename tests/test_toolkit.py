@@ -3,6 +3,7 @@ Study.to_dataframe, the study found from the working directory, notebook views, 
 that return the matplotlib Figure."""
 import json
 import re
+import sys
 import numpy as np
 import pandas as pd
 import pytest
@@ -19,7 +20,7 @@ from lmpgran.errors import InputError
 from lmpgran.io import load
 from lmpgran.outputs import result_of
 from lmpgran.provenance import git_state
-from lmpgran.reproduce import plane_shear_clusters
+from lmpgran.reproduce import plane_shear_clusters, section_provenance
 from lmpgran.stats import Estimate
 from lmpgran.study import collect, find_study, load_study, open_study, run_job, write_manifest
 from lmpgran.study.rows import PROVENANCE_COLUMNS
@@ -232,3 +233,15 @@ def test_figures_return_the_figure(study, tmp_path):
     y, mu, P = cases.psg()
     runs = [compare(cases.synthetic_profile(y, mu, P), walls=(0, 60))]
     assert isinstance(profiles_figure(runs), Figure) and isinstance(mean_lengths_figure(runs), Figure)
+
+
+@pytest.mark.lammps
+def test_the_report_says_which_code_made_its_numbers(study):
+    records = [job.rundir.record() for job in study.jobs[:3]]
+    text = "\n".join(section_provenance(records))
+    code = git_state(REPO)
+    core = sum(r["provenance"]["core_seconds"] for r in records) / 3600
+    row = (f"| {lmpgran.__version__} | {code['commit'][:12]} | {'yes' if code['dirty'] else 'no'} "
+           f"| 20250722 | 3 | {core:.4g} |")
+    assert "## Provenance" in text and row in text.splitlines()
+    assert f"Python {sys.version_info.major}.{sys.version_info.minor}" in text
