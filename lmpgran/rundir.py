@@ -242,7 +242,8 @@ class ExecutionClock:
     so that the time of a killed execution counts up to its last update.
 
     ``outcome`` is None while running (and stays None if the process was killed), then
-    ``"complete"``, ``"stopped"`` (stop signal) or the error's class name.
+    ``"complete"``, ``"stopped"`` (stop signal) or the error's class name. Every execution in
+    the directory counts, a failed one too: the summed time is what the run cost.
     """
 
     def __init__(self, rundir: RunDir, *, ranks: int, resumed_from: str | None):

@@ -308,6 +308,10 @@ def test_site_lammps_binary_runs_the_standalone_deck(tmp_path):
     assert result.record["steps_run"] == study.jobs[1].scene.steps
     assert "-in deck.lmp" in study.jobs[1].directory.joinpath("task.log").read_text()
     assert result.steady["I"].mean == pytest.approx(0.05, rel=0.05)
+    # Its one execution is in the run's time record, from the lmp log's loop times.
+    (entry,) = result.record["provenance"]["executions"]
+    assert entry["outcome"] == "complete" and entry["steps_run"] == study.jobs[1].scene.steps
+    assert entry["wall_seconds"] == result.record["wall_seconds"] == result.record["provenance"]["wall_seconds"]
 
 
 @pytest.mark.lammps

@@ -19,7 +19,7 @@ from .. import __version__, engine
 from ..decks import render_deck
 from ..errors import InputError, RunStopped, SimulationError
 from ..outputs import finish, result_of
-from ..rundir import LOG_FILE, RESUME_LOG, RunDir
+from ..rundir import LOG_FILE, RESUME_LOG, RunDir, utc_now
 from .points import Job
 from .schedulers import current_batch_job, scheduler_alive
 from .state import running_state, run_complete
@@ -119,20 +119,28 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
     if found:
         deck, log = rundir.resume_deck, rundir / RESUME_LOG
         deck.write_text(render_deck(job.scene, restart=found[0]).text)
+    started = utc_now()
     _launch(job, shlex.split(lammps_cmd) + ["-in", deck.name, "-log", log.name, "-nocite"], forward_stop=False)
     text = log.read_text(errors="replace")
     loops = _LOOP.findall(text)
     if not loops:
         raise SimulationError(f"{log} has no 'Loop time' line: the run did not finish")
     version = _VERSION.search(text)
-    rundir.write_execution({
+    executed = {
         "wall_seconds": sum(float(t) for t, _, _, _ in loops),
         "steps_run": sum(int(s) for _, _, s, _ in loops),
         "atoms": int(loops[-1][3]),
         "ranks": int(loops[-1][1]),
         "lammps_version": version.group(1) if version else "unknown",
         "resumed_from": found[0] if found else None,
-    })
+    }
+    # This execution's entry in the run's time record, as the engine's own executions write it.
+    rundir.record_execution({
+        "start": started, "end": utc_now(), "wall_seconds": executed["wall_seconds"],
+        "ranks": executed["ranks"], "core_seconds": executed["wall_seconds"] * executed["ranks"],
+        "first_step": found[1] if found else 0, "steps_run": executed["steps_run"],
+        "resumed_from": executed["resumed_from"], "host": socket.gethostname(), "outcome": "complete"})
+    rundir.write_execution(executed)
     return finish(job.scene, workdir)
 
 
