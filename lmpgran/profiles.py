@@ -223,7 +223,8 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
 
     ``gap`` is the steady distance between the walls' centre lines. Columns: ``y`` (from the
     bottom wall's centre line), ``phi``, ``vx``, ``sigma_xx``, ``sigma_yy``, ``sigma_xy`` (compressive
-    positive; ``P`` = ``sigma_yy``), ``mu`` = |sigma_xy|/sigma_yy, ``shear_rate`` = d vx/dy,
+    positive; ``P`` = ``sigma_yy``), ``mu`` = -sigma_xy/sigma_yy (the sign of the shear rate in steady
+    flow: docs/physics.md), ``shear_rate`` = d vx/dy,
     ``I`` = |shear_rate| d / sqrt(sigma_yy/rho), ``strain`` (accumulated over the window),
     ``in_roughness`` (the strip reaches within the largest wall-grain radius of a wall's centre
     line, where walls and grains share the space), ``flow`` (strip clear of the wall grains' mean
@@ -267,10 +268,10 @@ def strip_profiles(scene, strips: pd.DataFrame, window: SteadyWindow, gap: float
         for name, values in stresses.items():
             _with_errors(out, name, np.array([s[name] for s in series]), values)
         out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
-        # mu and the shear rate of the mean profile: a mean of per-block |ratios| or |rates|
-        # is biased up where the mean is near zero (the centre of a Poiseuille flow).
-        mu_blocks = np.array([s["sigma_xy"] / s["sigma_yy"] for s in series])
-        _with_errors(out, "mu", mu_blocks, np.abs(out["sigma_xy"] / out["sigma_yy"]).to_numpy())
+        # mu and the shear rate of the mean profile (ratios of the mean sums), errors from the
+        # block series.
+        mu_blocks = np.array([-s["sigma_xy"] / s["sigma_yy"] for s in series])
+        _with_errors(out, "mu", mu_blocks, (-out["sigma_xy"] / out["sigma_yy"]).to_numpy())
         _with_errors(out, "shear_rate", np.gradient(vx_blocks, y, axis=1), np.gradient(vx, y))
         out["I"] = np.abs(out["shear_rate"]) / np.sqrt(out["sigma_yy"] / scene.material.density)
         scale = np.sqrt(out["sigma_yy"] / scene.material.density)
@@ -315,10 +316,12 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
         "vx": steady_rows["vx"],
         "gap": steady_rows["gap"],
         # Contact forces per unit length: the grains push the top wall up (+) and the bottom
-        # wall down (-); wall shear stresses are the x forces the grains put on each wall.
+        # wall down (-). The wall shear stresses are tau = -sigma_xy at each wall, the x force
+        # per length the grains put on the bottom wall and minus that on the top one, so that
+        # tau has the sign of the shear rate there (docs/physics.md, sign convention).
         "top_wall_pressure": steady_rows["Fy_top"] / length,
         "bottom_wall_pressure": -steady_rows["Fy_bottom"] / length,
-        "top_wall_shear": steady_rows["Fx_top"] / length,
+        "top_wall_shear": -steady_rows["Fx_top"] / length,
         "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
     }
     steady = {name: estimate(values.to_numpy(), name=name) for name, values in series.items()}
@@ -370,9 +373,14 @@ def shear_profiles(scene, workdir: Path, transient_strain: float) -> pd.DataFram
     inside["height"] = area * scene.strips / _box_length_x(Path(workdir) / PACKING_DATA)
     mean = inside.groupby("bin", sort=True)[["y_reduced", "height"]].mean()
     out = pd.DataFrame({"y": (mean["y_reduced"] * mean["height"].mean()).to_numpy()})
-    for name in ("sigma_xx", "sigma_yy", "sigma_xy", "mu"):
+    def blocks(name: str) -> np.ndarray:  # (blocks, strips)
         series = inside.pivot_table(index="step", columns="bin", values=name, aggfunc="first")
-        _with_errors(out, name, series.reindex(columns=mean.index).to_numpy())
+        return series.reindex(columns=mean.index).to_numpy()
+
+    for name in ("sigma_xx", "sigma_yy", "sigma_xy"):
+        _with_errors(out, name, blocks(name))
+    # mu of the mean stresses (as in the wall profiles); its error from the block series.
+    _with_errors(out, "mu", blocks("mu"), (-out["sigma_xy"] / out["sigma_yy"]).to_numpy())
     out["P"], out["P_err"] = out["sigma_yy"], out["sigma_yy_err"]
     out.attrs["blocks"] = int(inside["step"].nunique())
     return out

@@ -171,7 +171,10 @@ def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
     used = blocks[blocks >= scene.steps_for(transient["strain"]) + scene.profile_every - 1e-6]
     middle = strips[(strips["bin"] == scene.strips // 2) & strips["step"].isin(used)]
     mu_series = middle["s_xy"] / -middle["s_yy"]  # the strip's mu, block by block (areas cancel)
-    assert profiles["mu"].iloc[scene.strips // 2 - 1] == pytest.approx(mu_series.mean())
+    area = middle["count"] / middle["number_density"]
+    sigma_xy, sigma_yy = -middle["s_xy"] / area, -middle["s_yy"] / area
+    # mu of the strip's mean stresses; its error bar from the block series of mu.
+    assert profiles["mu"].iloc[scene.strips // 2 - 1] == pytest.approx(-sigma_xy.mean() / sigma_yy.mean())
     assert profiles["mu_err"].iloc[scene.strips // 2 - 1] == pytest.approx(estimate(mu_series, warn=False).error)
     # The thermo rows that fall inside the averaged profile blocks.
     steps = result.thermo["step"]

@@ -277,18 +277,20 @@ def test_top_wall_holds_its_pressure(request, name):
 def test_psg_bottom_wall_carries_wall_pressure_plus_weight(psg):
     expected = PSG.wall_pressure + weight_per_length(psg)
     assert psg.steady["bottom_wall_pressure"].mean == pytest.approx(expected, rel=0.01)
-    # The walls' shear forces balance each other (no body force along x).
+    # The walls' shear forces balance each other (no body force along x): tau = -sigma_xy is
+    # the same at both walls, positive in the direction of the imposed shear.
     top, bottom = psg.steady["top_wall_shear"].mean, psg.steady["bottom_wall_shear"].mean
-    assert top < 0 < bottom and -top == pytest.approx(bottom, rel=0.05)
+    assert 0 < top and 0 < bottom and top == pytest.approx(bottom, rel=0.05)
 
 
 @pytest.mark.lammps
 def test_pf_wall_shear_stress_balances_gravity(pf):
-    # Total body force over the two walls: each carries W / (2 L_x).
+    # Total body force over the two walls: each carries W / (2 L_x). tau = -sigma_xy has the
+    # sign of the shear rate: > 0 at the bottom wall, < 0 at the top one.
     half = weight_per_length(pf) / 2
     top, bottom = pf.steady["top_wall_shear"].mean, pf.steady["bottom_wall_shear"].mean
-    assert top + bottom == pytest.approx(2 * half, rel=0.02)
-    assert top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
+    assert bottom - top == pytest.approx(2 * half, rel=0.02)
+    assert -top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
     assert pf.steady["bottom_wall_pressure"].mean == pytest.approx(1.0, rel=0.02)
 
 
@@ -347,8 +349,8 @@ def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
     uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
     mean, error = deviation(series["sigma_xy"], uniform, abs(shear.mean))
     assert_within_2_percent(mean, error)
-    # ... and it is the shear stress on the top wall.
-    level = estimate(series["sigma_xy"].mean(1), warn=False)
+    # ... and tau = -sigma_xy is the shear stress on the top wall (the sign convention).
+    level = estimate(-series["sigma_xy"].mean(1), warn=False)
     assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
     # The table's strips are these, with their error bars.
     rows = psg.profiles.set_index(psg.profiles["y"].round(6)).loc[np.round(y, 6)]
@@ -373,11 +375,11 @@ def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
     shear = pf.steady["top_wall_shear"]
     carried = series["sigma_xy"] + weight_above
     uniform = np.repeat(carried.mean(1, keepdims=True), len(y), axis=1)
-    mean, error = deviation(carried, uniform, shear.mean)
+    mean, error = deviation(carried, uniform, abs(shear.mean))
     assert_within_2_percent(mean, error)
-    # ... and that constant is the shear stress on the top wall.
-    level = estimate(carried.mean(1), warn=False)
-    assert abs(level.mean - shear.mean) < max(0.02 * shear.mean, 2 * np.hypot(level.error, shear.error))
+    # ... and that constant is -tau on the top wall (tau = -sigma_xy, the sign convention).
+    level = estimate(-carried.mean(1), warn=False)
+    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
     mean, error = deviation(series["sigma_yy"], np.full_like(weight_above, PF.wall_pressure), PF.wall_pressure)
     assert_within_2_percent(mean, error)
 
@@ -413,7 +415,7 @@ def test_profiles_frame_and_recording_target(request, name):
     gap = result.steady["gap"].mean
     assert (p["in_roughness"] == ((p["y"] < 1.45) | (p["y"] > gap - 1.45))).all()
     flow = p[p["flow"] & ~p["in_roughness"]]
-    assert np.allclose(flow["mu"], np.abs(flow["sigma_xy"]) / flow["sigma_yy"])
+    assert np.allclose(flow["mu"], -flow["sigma_xy"] / flow["sigma_yy"])
     assert np.allclose(flow["I"], np.abs(flow["shear_rate"]) / np.sqrt(flow["sigma_yy"]), equal_nan=True)
     recording = result.record["recording"]
     assert recording["checked"] and recording["target_strain"] == 5.0
