@@ -27,6 +27,7 @@ _EXPORTS = {
     "PlaneShear": "scenes",
     "render_deck": "decks",
     "run": "engine",
+    "extend": "engine",
     "RunResult": "outputs",
     "load": "io",
 }

@@ -17,12 +17,18 @@ checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUS
 After a crash (SIGKILL, node failure, time limit) :func:`resume` continues from the last
 checkpoint: outputs written after it are cut back (:func:`prepare_resume`) and rewritten, so
 no thermo row or dump frame is missing or written twice.
+
+A run's length is its scene's ``strain`` (or ``time``) in scene.json, and nothing else: a
+run to a precision (``target_error``, lmpgran.precision) lengthens it there each time it
+reaches its end short of the target, and :func:`extend` lengthens a finished run, which
+continues from the checkpoint every run writes on its last whole output interval.
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
 import ctypes
+import dataclasses
 import json
 import math
 import os
@@ -38,15 +44,17 @@ from . import health
 from .decks import render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
 from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
+from .identity import scene_key
 from .outputs import RunResult, finish, result_of
+from .precision import lengthened, next_strain
 from .profiles import truncate_strips
 from .recipes import recipe_for
 from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, promote, read_scene,
                      write_json)
 from .scenes import Scene
-from .thermo import truncate_thermo
+from .thermo import read_thermo, truncate_thermo
 
-__all__ = ["run", "resume", "execute", "prepare_run_directory", "prepare_resume", "finish", "result_of",
+__all__ = ["run", "resume", "extend", "reopen", "execute", "prepare_run_directory", "prepare_resume", "finish", "result_of",
            "RunResult", "raise_outcome", "forwarding_stop_signal"]
 
 #: Progress updates per run (each is one chunk of the LAMMPS run).
@@ -281,7 +289,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
         lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
         _run_chunks(lmp, scene, deck.steps, checkpoints, rank0=rank0, progress=progress,
-                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart)
+                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart,
+                    prior_core_seconds=rundir.core_seconds() if restart is not None else 0.0)
     except tuple(_OUTCOMES.values()) as exc:
         if outcome is not None and rank0:
             write_json(outcome, {"type": type(exc).__name__, "message": str(exc)})
@@ -292,12 +301,17 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
 
 
 def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, rank0: bool,
-                progress: bool, checkpoint_seconds: float, resumed_from: str | None) -> None:
+                progress: bool, checkpoint_seconds: float, resumed_from: str | None,
+                prior_core_seconds: float = 0.0) -> None:
     start = step = int(lmp.extract_global("ntimestep"))
     natoms = lmp.get_natoms()
+    ranks = lmp.extract_setting("world_size")
     unit = scene.output_every  # every chunk ends on a multiple, so it may become a checkpoint
     progress_units = max(1, math.ceil(total / PROGRESS_CHUNKS / unit))
     chunk_units = progress_units
+    # A run to a precision may grow up to its cap: fix deform sets the end of its erate tilt
+    # from the stop at setup, so the stop is the cap throughout (the rate stays exact).
+    last_possible = max(total, getattr(scene, "max_steps", total))
     consensus = _Consensus(lmp)
     bar = _progress_bar(scene, start, enabled=progress and rank0)
     started = last_checkpoint = last_health = time.perf_counter()
@@ -308,15 +322,23 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             closing.callback(bar.close)
         while step < total:
             next_checkpoint = (step // scene.checkpoint_every + 1) * scene.checkpoint_every
-            target = min(total, step + chunk_units * unit, next_checkpoint)
+            # The last whole output interval is checkpointed: a finished run can be extended.
+            last_whole = total // unit * unit
+            target = min(total, step + chunk_units * unit, next_checkpoint,
+                         last_whole if step < last_whole else total)
             chunk_started = time.perf_counter()
             # start/stop span the whole of this execution, as one `run total upto` would.
-            _command(lmp, f"run {target} upto start {start} stop {total} pre {pre} post no",
+            _command(lmp, f"run {target} upto start {start} stop {last_possible} pre {pre} post no",
                      f"run to step {target}")
             pre = "no"
             chunk_seconds = time.perf_counter() - chunk_started
             chunk_steps, step = target - step, int(lmp.extract_global("ntimestep"))
             _quick_check(lmp, scene, natoms)
+            final = step == last_whole > start
+            if step >= total and getattr(scene, "target_error", None) is not None:
+                scene, total = _lengthen_to_precision(scene, consensus, checkpoints.workdir, rank0)
+                if bar is not None:
+                    bar.total = scene.progress_per_step * scene.steps
             now = time.perf_counter()
             # A chunk short enough that a signal or a wall-time checkpoint never waits long.
             fits = int(MAX_CHUNK_SECONDS * chunk_steps / max(chunk_seconds, 1e-9) / unit)
@@ -327,7 +349,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             ])
             chunk_units = -neg_units
             periodic = step % scene.checkpoint_every == 0
-            checkpoint = step < total and (periodic or timed or stopping)
+            checkpoint = (step < total and (periodic or timed or stopping)) or final
             if checkpoint or health_due or step >= total:
                 check_started = time.perf_counter()
                 measured = health.check(lmp, natoms=natoms, youngs_modulus=scene.material.youngs_modulus,
@@ -344,6 +366,9 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                     _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
                 checkpoints.commit(step)
                 last_checkpoint = time.perf_counter()
+                if rank0:
+                    RunDir(checkpoints.workdir).write_core_seconds(
+                        prior_core_seconds + (last_checkpoint - started) * ranks)
             if bar is not None:
                 bar.update(scene.progress_per_step * step - bar.n)
             if stopping and step < total:
@@ -354,16 +379,42 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
     wall = time.perf_counter() - started
     checkpoints.clear_pending()
     if rank0:
+        RunDir(checkpoints.workdir).write_core_seconds(prior_core_seconds + wall * ranks)
         RunDir(checkpoints.workdir).write_execution({
+            "core_seconds": prior_core_seconds + wall * ranks,
             "wall_seconds": wall,
             "steps_run": step - start,
             "atoms": natoms,
-            "ranks": lmp.extract_setting("world_size"),
+            "ranks": ranks,
             "lammps_version": lmp.version(),
             "resumed_from": resumed_from,
             # The full health checks: how many, their cost, and the last one's measurements.
             "health": {"checks": checks, "seconds": health_seconds, "last": measured},
         })
+
+
+def _lengthen_to_precision(scene: Scene, consensus: _Consensus, workdir: Path, rank0: bool):
+    """At the end of a run to a precision: the scene to go on with, longer if its target is
+    not met yet (rank 0 decides from the thermo file and records the new length before any
+    rank runs past the old one, so a resume after a kill knows it), and its last step."""
+    longer = None
+    if rank0:
+        strain = next_strain(scene, read_thermo(RunDir(workdir).thermo, recipe_for(scene).thermo_columns))
+        longer = None if strain is None else dataclasses.replace(scene, strain=strain)
+        if longer is not None and longer.steps <= scene.steps:
+            longer = None  # within a step of the cap
+        if longer is not None:
+            _set_length(RunDir(workdir), longer)
+    steps = consensus.max([scene.steps if longer is None else longer.steps])[0]
+    if not rank0 and steps != scene.steps:
+        longer = read_scene(workdir)
+    return (scene if longer is None else longer), steps
+
+
+def _set_length(rundir: RunDir, scene: Scene) -> None:
+    """Record ``scene`` (the run's scene at a new length) and its deck in ``rundir``."""
+    packing_key = (rundir.scene_data() or {}).get("packing_key")
+    rundir.write_length({**scene.to_dict(), "packing_key": packing_key}, render_deck(scene).text)
 
 
 def _progress_bar(scene: Scene, start_step: int, enabled: bool):
@@ -411,20 +462,26 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
     _check_seconds(checkpoint_seconds)
     rundir = RunDir(workdir)
     workdir = rundir.path
-    if resume and rundir.holds_run():
-        return result_of(workdir)  # finished runs are never rerun
     if resume and rundir.scene_file.exists():
-        if read_scene(workdir) != scene:
+        recorded = read_scene(workdir)
+        if scene_key(recorded) != scene_key(scene):
             raise InputError(f"workdir: {workdir} holds a different scene; cannot resume it with this one")
-        if rundir.execution_file.exists():
-            return finish(scene, workdir)  # it ran to the end; only its results were not written
+        longer = lengthened(recorded, scene, rundir.record())
+        if longer is not None:
+            reopen(workdir, longer)
+        elif rundir.holds_run():
+            return result_of(workdir)  # finished runs are never rerun
+        elif rundir.execution_file.exists():
+            return finish(recorded, workdir)  # it ran to the end; only its results were not written
+    elif resume and rundir.holds_run():
+        return result_of(workdir)
     else:
         prepare_run_directory(scene, workdir, cache=cache)
     if ranks == 1:
         execute(workdir, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds)
     else:
         _execute_mpi(workdir, ranks, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds)
-    return finish(scene, workdir)
+    return finish(read_scene(workdir), workdir)  # at the length it ran to
 
 
 def resume(workdir: str | Path, *, progress: bool = True, ranks: int = 1,
@@ -432,6 +489,44 @@ def resume(workdir: str | Path, *, progress: bool = True, ranks: int = 1,
     """Continue the run in ``workdir`` from its last checkpoint (or return it if finished)."""
     workdir = Path(workdir)
     return run(read_scene(workdir), workdir, resume=True, progress=progress, ranks=ranks,
+               checkpoint_seconds=checkpoint_seconds)
+
+
+def reopen(workdir: str | Path, scene: Scene) -> None:
+    """Give the run of ``workdir`` the length of ``scene`` (the same scene, longer); a
+    finished one becomes an unfinished run that continues from its last checkpoint (its
+    results are recomputed at the end). The records go first, so that a kill in between
+    leaves a run that resumes as it was."""
+    rundir = RunDir(workdir)
+    if rundir.holds_run() and not rundir.checkpoints():
+        raise InputError(f"workdir: {rundir.path} has no checkpoint to continue from; run it afresh")
+    rundir.clear_execution()
+    rundir.record_file.unlink(missing_ok=True)
+    _set_length(rundir, scene)
+
+
+def extend(workdir: str | Path, strain: float | None = None, *, time: float | None = None,
+           progress: bool = True, ranks: int = 1,
+           checkpoint_seconds: float = CHECKPOINT_SECONDS) -> RunResult:
+    """Continue the finished run in ``workdir`` to a longer ``strain`` (plane shear) or
+    ``time`` (wall scenes) from its final checkpoint, without rerunning it; its steady
+    results and profiles are recomputed over the whole steady window."""
+    rundir = RunDir(workdir)
+    scene = rundir.scene()
+    if not rundir.holds_run():
+        raise InputError(f"workdir: {rundir.path} holds no finished run to extend; "
+                         f"continue it with 'lmpgran resume {rundir.path}'")
+    field = scene.length_field
+    given = {"strain": strain, "time": time}
+    value = given.pop(field)
+    if value is None or any(v is not None for v in given.values()):
+        raise InputError(f"{field}: extending a {scene.kind} run needs its new {field} (and only that)")
+    current = getattr(scene, field)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > current:
+        raise InputError(f"{field}: must be a number > the run's {field}={current:g} to extend it, got {value!r}")
+    extra = {"max_strain": max(scene.max_strain, value)} if getattr(scene, "max_strain", None) else {}
+    longer = dataclasses.replace(scene, **{field: value}, **extra)
+    return run(longer, workdir, resume=True, progress=progress, ranks=ranks,
                checkpoint_seconds=checkpoint_seconds)
 
 

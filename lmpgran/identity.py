@@ -2,7 +2,8 @@
 
 Numbers are canonicalised first (every int and float as a float; bools stay bools), and keys
 are sorted, so PlaneShear(pressure=1) and PlaneShear(pressure=1.0) get one packing key, one
-default run directory and one study job. Packings (lmpgran.packing), wall starts
+default run directory and one study job. A scene's length is not part of its key (a run is
+extended, not rerun, when more is asked of it). Packings (lmpgran.packing), wall starts
 (lmpgran.walls), run directories (lmpgran.commands.simulate) and study jobs (lmpgran.study)
 all hash through :func:`key`.
 """
@@ -30,6 +31,13 @@ def key(data: dict, length: int = 16) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:length]
 
 
+#: What sets only how long a scene runs, never what it is: a run can be extended.
+RUN_LENGTH_FIELDS = ("target_error", "max_strain")
+
+
 def scene_key(scene, length: int = 16) -> str:
-    """The identity of a scene: a hash of everything that defines it (its ``to_dict``)."""
-    return key(scene.to_dict(), length)
+    """The identity of a scene: a hash of everything that defines it (its ``to_dict``) but
+    its run length (``strain`` or ``time``: its ``length_field``) and precision target, so
+    that a longer run of a scene is the same run, extended."""
+    excluded = {scene.length_field, *RUN_LENGTH_FIELDS}
+    return key({k: v for k, v in scene.to_dict().items() if k not in excluded}, length)

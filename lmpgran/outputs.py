@@ -12,6 +12,7 @@ import pandas as pd
 
 from . import __version__
 from .errors import InputError, SimulationError
+from .precision import report as precision_report, summary_line
 from .profiles import read_profiles
 from .recipes import recipe_for
 from .rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene
@@ -45,7 +46,10 @@ class RunResult:
 
     def summary(self) -> str:
         scene = recorded_scene(self.record["scene"], RUN_RECORD)
-        return recipe_for(scene).summary(scene, self.steady, self.record)
+        text = recipe_for(scene).summary(scene, self.steady, self.record)
+        if self.record.get("precision"):
+            text += f"\n{summary_line(self.record['precision'])}, {self.record['core_seconds']:.4g} core-seconds"
+        return text
 
 
 
@@ -74,6 +78,8 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "dump": DUMP_FILE if scene.dump_every else None,
         "ranks": executed["ranks"],
         "wall_seconds": executed["wall_seconds"],
+        # Every execution of the run (resumes and extensions add up), wall seconds x ranks.
+        "core_seconds": executed.get("core_seconds", executed["wall_seconds"] * executed["ranks"]),
         "steps_run": executed["steps_run"],
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
@@ -81,6 +87,8 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
         **reported,
     }
+    if getattr(scene, "target_error", None) is not None:
+        record["precision"] = precision_report(scene, thermo)
     if rundir.holds_run():
         raise SimulationError(f"{rundir.record_file} appeared while running: two runs share {workdir}")
     rundir.write_record(record)

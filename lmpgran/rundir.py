@@ -16,6 +16,8 @@ A run directory holds everything about one run::
                       pending name, checked healthy, then renamed over the older one)
     log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
     .execute.json     written when the execution reaches the last step
+    .cost.json        the core-seconds spent so far, at the last checkpoint (resumes and
+                      extensions add to it)
     .outcome.json     the error an MPI rank stopped with, for the process that launched it
     run.json          provenance and steady results, written last: a run is complete iff it
                       exists with status "complete"
@@ -53,6 +55,8 @@ LOG_FILE = "log.lammps"
 RESUME_LOG = "log.resume.lammps"
 #: Written by an execution that reached the last step (so only run.json is left to write).
 EXECUTION_RECORD = ".execute.json"
+#: The core-seconds (wall seconds x ranks) spent up to the last checkpoint or the end.
+COST_RECORD = ".cost.json"
 #: How an MPI worker's error reaches the process that launched it.
 OUTCOME_FILE = ".outcome.json"
 RUN_RECORD = "run.json"
@@ -147,6 +151,7 @@ class RunDir:
     contacts = property(lambda self: self.path / CONTACT_DUMP)
     execution_file = property(lambda self: self.path / EXECUTION_RECORD)
     outcome_file = property(lambda self: self.path / OUTCOME_FILE)
+    cost_file = property(lambda self: self.path / COST_RECORD)
     record_file = property(lambda self: self.path / RUN_RECORD)
     task_file = property(lambda self: self.path / TASK_STATE)
     task_log = property(lambda self: self.path / TASK_LOG)
@@ -198,6 +203,19 @@ class RunDir:
 
     def clear_execution(self) -> None:
         self.execution_file.unlink(missing_ok=True)
+
+    def core_seconds(self) -> float:
+        """The core-seconds recorded so far (0 for a fresh run directory)."""
+        return float((read_json(self.cost_file) or {}).get("core_seconds", 0.0))
+
+    def write_core_seconds(self, core_seconds: float) -> None:
+        write_json(self.cost_file, {"core_seconds": core_seconds})
+
+    def write_length(self, scene_data: dict, deck_text: str) -> None:
+        """Set a run's length: its scene (with a new ``strain`` or ``time``) and its
+        standalone deck, both atomically (an extension or a run to a precision)."""
+        write_json(self.scene_file, scene_data)
+        write_text(self.deck, deck_text)
 
     def task(self) -> dict | None:
         return read_json(self.task_file)

@@ -42,6 +42,10 @@ UNSTABLE_DT_FRACTION = 1.0
 PRIVATE_FIELDS = ("allow_unstable",)
 MIN_GRAINS = 50
 CONTACT_LAWS = ("granular", "hooke/history")
+#: A target relative error of mu must be below this (a 50% error bar is no measurement).
+MAX_TARGET_ERROR = 0.5
+#: Without ``max_strain``, a run to a precision may reach this many times its ``strain``.
+MAX_STRAIN_FACTOR = 20.0
 
 
 def _number(name: str, value: Any) -> float:
@@ -84,8 +88,9 @@ def _check_run_settings(scene) -> None:
 
 
 def _check_step_limit(scene, length_name: str, length: float) -> None:
-    if scene.steps > 2**31 - 1:
-        raise InputError(f"{length_name}: {length:g} needs {scene.steps} steps, above LAMMPS's 2^31")
+    steps = scene.steps_for(length)
+    if steps > 2**31 - 1:
+        raise InputError(f"{length_name}: {length:g} needs {steps} steps, above LAMMPS's 2^31")
 
 
 def read_toml(path: str | Path, what: str) -> dict:
@@ -111,10 +116,27 @@ def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
         del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
-    if out.get("contact_strain", 0) is None:
-        del out["contact_strain"]  # likewise: scenes without a contact dump keep their hashes
+    for name in ("contact_strain", "target_error", "max_strain"):
+        if out.get(name, 0) is None:
+            del out[name]  # likewise: scenes without a contact dump or a target keep their files
     out["kind"] = scene.kind
     return out
+
+
+def _fraction(name: str, value: Any) -> float:
+    """A relative error given as a fraction (0.005) or a percentage string ("0.5%")."""
+    given = value
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            value = float(text[:-1]) / 100 if text.endswith("%") else float(text)
+        except ValueError:
+            raise InputError(f"{name}: expected a fraction such as 0.005 or a percentage such as "
+                             f"'0.5%', got {given!r}") from None
+    v = _number(name, value)
+    _require(name, given, 0 < v < MAX_TARGET_ERROR,
+             f"a relative error in (0, {MAX_TARGET_ERROR:g}) (e.g. 0.005 or '0.5%')")
+    return v
 
 
 def _integer(name: str, value: Any, minimum: int) -> int:
@@ -211,6 +233,12 @@ class PlaneShear:
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     ``contact_strain`` is the interval between dumps of the contact network (every contact's
     grain ids, branch vector and forces, ``dump local``; None: no contact dump).
+
+    ``target_error`` (a fraction, or a string such as "0.5%") runs to a precision: the run is
+    extended in chunks until the relative standard error of the steady mu is at most it, or
+    until ``max_strain`` (default MAX_STRAIN_FACTOR x ``strain``, fixed when the scene is
+    made). ``strain`` is then the first length tried. Neither they nor ``strain`` are part of
+    the scene's identity (lmpgran.identity): a run can be extended.
     """
 
     grains: int = 10_000
@@ -227,10 +255,14 @@ class PlaneShear:
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
     contact_strain: float | None = field(default=None, kw_only=True)
+    target_error: float | None = field(default=None, kw_only=True)
+    max_strain: float | None = field(default=None, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
     kind = "plane-shear"
+    #: The field that sets the run's length (an extension changes only it).
+    length_field = "strain"
 
     def __post_init__(self) -> None:
         _integer("grains", self.grains, MIN_GRAINS)
@@ -254,6 +286,7 @@ class PlaneShear:
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
+        self._check_target()
         _check_run_settings(self)
         if self.timestep * self.shear_rate_value > 1e-3:
             raise InputError(
@@ -261,6 +294,26 @@ class PlaneShear:
                 f"1e-3 per step at E={self.material.youngs_modulus:g}; lower I or E"
             )
         _check_step_limit(self, "strain", self.strain)
+        if self.max_strain is not None:
+            _check_step_limit(self, "max_strain", self.max_strain)
+
+    def _check_target(self) -> None:
+        if self.target_error is None:
+            if self.max_strain is not None:
+                raise InputError(f"max_strain: only with target_error (a run to a precision), "
+                                 f"got {self.max_strain!r}")
+            return
+        object.__setattr__(self, "target_error", _fraction("target_error", self.target_error))
+        if self.max_strain is None:  # fixed now, so that extending the strain keeps the cap
+            object.__setattr__(self, "max_strain", MAX_STRAIN_FACTOR * self.strain)
+        m = _number("max_strain", self.max_strain)
+        _require("max_strain", self.max_strain, m >= self.strain, f">= strain={self.strain:g}")
+        object.__setattr__(self, "max_strain", m)
+
+    @property
+    def max_steps(self) -> int:
+        """The most steps a run to a precision may take (its ``steps`` otherwise)."""
+        return self.steps if self.max_strain is None else self.steps_for(self.max_strain)
 
     # Derived quantities, in dimensionless units.
     @property
@@ -401,6 +454,7 @@ class _WallFlow:
     allow_unstable: bool = field(default=False, kw_only=True)
 
     kind = "walls"
+    length_field = "time"
     #: Body force direction on the flowing grains.
     gravity_vector = (0, -1)
 

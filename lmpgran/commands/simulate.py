@@ -1,4 +1,4 @@
-"""`lmpgran run`, `lmpgran deck` and `lmpgran demo`: scenes to decks to runs.
+"""`lmpgran run`, `resume`, `extend`, `deck` and `demo`: scenes to decks to runs.
 
 A scene is ``plane-shear`` (with flags), a Table 1 preset such as ``psg-60-a`` (``--quick`` for
 its scaled-down variant; see ``lmpgran presets``), or a scene TOML file of any ``kind``.
@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from ..decks import render_deck
-from ..engine import CHECKPOINT_SECONDS, resume, run
+from ..engine import CHECKPOINT_SECONDS, extend, resume, run
 from ..identity import scene_key
 from ..errors import InputError
 from ..presets import PRESETS, preset
@@ -32,6 +32,9 @@ SCENE_FLAGS = {
     "checkpoint_strain": ("checkpoint_strain", float),
     "seed": ("seed", int),
     "dt_fraction": ("dt_fraction", float),
+    # Run to a precision: a relative standard error of mu ("0.5%" or 0.005), up to max_strain.
+    "precision": ("target_error", str),
+    "max_strain": ("max_strain", float),
 }
 MATERIAL_FLAGS = {
     "E": ("youngs_modulus", float),
@@ -98,8 +101,11 @@ def default_run_directory(scene: Scene) -> Path:
 def describe(scene: Scene) -> str:
     """One line saying what will run."""
     if isinstance(scene, PlaneShear):
+        length = (f"strain {scene.strain:g}" if scene.target_error is None else
+                  f"to mu within {100 * scene.target_error:g}% (strain {scene.strain:g} first, "
+                  f"at most {scene.max_strain:g})")
         return (f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
-                f"strain {scene.strain:g}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
+                f"{length}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
     drive = (f"v_w = {scene.wall_velocity:g}, " if scene.wall_velocity is not None else "")
     return (f"{scene.kind}: H = {scene.height:g}, {scene.flow_grains} grains, {drive}"
             f"rho g d/P_w = {scene.gravity_number:g}, time {scene.time:g}, "
@@ -121,6 +127,14 @@ def register(subparsers) -> None:
     r.add_argument("workdir", type=Path)
     _add_run_options(r)
     r.set_defaults(func=_resume)
+
+    e = subparsers.add_parser("extend", help="continue a finished run to a longer strain (or time), "
+                                             "from its final checkpoint; results are recomputed")
+    e.add_argument("workdir", type=Path)
+    e.add_argument("--strain", metavar="S", help="the new total strain (plane shear)")
+    e.add_argument("--time", metavar="T", help="the new total time (wall scenes)")
+    _add_run_options(e)
+    e.set_defaults(func=_extend)
 
     d = subparsers.add_parser("deck", help="write the standalone LAMMPS deck of a scene (runs nothing)")
     _add_scene_arguments(d)
@@ -180,6 +194,16 @@ def _resume(args) -> int:
     if not (args.workdir / SCENE_FILE).exists():
         raise InputError(f"--resume: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
     result = resume(args.workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
+    print(result.summary())
+    return 0
+
+
+def _extend(args) -> int:
+    ranks, seconds = _ranks(args.ranks), _checkpoint_seconds(args.checkpoint_seconds)
+    lengths = {f: _convert(f, getattr(args, f), float) for f in ("strain", "time") if getattr(args, f) is not None}
+    if not (args.workdir / SCENE_FILE).exists():
+        raise InputError(f"workdir: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
+    result = extend(args.workdir, **lengths, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print(result.summary())
     return 0
 

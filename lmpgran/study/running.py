@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import socket
 import subprocess
 import sys
@@ -18,6 +19,8 @@ from pathlib import Path
 from .. import __version__, engine
 from ..decks import render_deck
 from ..errors import InputError, RunStopped, SimulationError
+from ..identity import scene_key
+from ..precision import lengthened
 from ..outputs import finish, result_of
 from ..rundir import LOG_FILE, RESUME_LOG, RunDir
 from .points import Job
@@ -52,6 +55,8 @@ def run_job(job: Job, *, lammps_cmd: str | None = None, launcher: str | None = N
         if state.state == "running" and not mine:
             raise InputError(f"job {job.label!r}: already running ({state.detail}); if that run is gone, "
                              f"delete {job.rundir.task_file}")
+    if job.rundir.holds_run():  # a shorter run of this job: extended, so its analysis is stale
+        shutil.rmtree(job.rundir.analysis_dir, ignore_errors=True)
     job.directory.mkdir(parents=True, exist_ok=True)
     job.rundir.write_task({
         "state": "running", "host": socket.gethostname(), "pid": os.getpid(),
@@ -97,12 +102,17 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
     """Run the job through an external command, then write its run.json like the engine does."""
     rundir = job.rundir
     workdir = rundir.path
+    if lammps_cmd and getattr(job.scene, "target_error", None) is not None:
+        raise InputError(f"target_error: job {job.label!r} runs to a precision, which needs lmpgran's "
+                         f"runner (in-process or --launcher), not --lammps-cmd")
     if not rundir.scene_file.exists():
         engine.prepare_run_directory(job.scene, workdir, cache=cache)
-    elif rundir.scene() != job.scene:
+    elif scene_key(rundir.scene()) != job.key:
         raise InputError(f"workdir: {workdir} holds a different scene than job {job.label!r}")
+    elif (longer := lengthened(rundir.scene(), job.scene, rundir.record())) is not None:
+        engine.reopen(workdir, longer)
     if rundir.execution() is not None:
-        return finish(job.scene, workdir)  # it ran to the end; only run.json is missing
+        return finish(rundir.scene(), workdir)  # it ran to the end; only run.json is missing
     if launcher:
         # The engine resumes from a checkpoint if there is one (and starts afresh if not).
         argv = shlex.split(launcher) + [sys.executable, "-m", "lmpgran.engine", str(workdir), "--no-progress",
@@ -113,12 +123,12 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
             engine.raise_outcome(workdir)  # the engine's own one-line error, if it left one
             raise
         _check_ranks(rundir, launcher)
-        return finish(job.scene, workdir)
+        return finish(rundir.scene(), workdir)
     deck, log = rundir.deck, rundir / LOG_FILE
     found = engine.prepare_resume(workdir)  # the resume engine.execute does
     if found:
         deck, log = rundir.resume_deck, rundir / RESUME_LOG
-        deck.write_text(render_deck(job.scene, restart=found[0]).text)
+        deck.write_text(render_deck(rundir.scene(), restart=found[0]).text)
     _launch(job, shlex.split(lammps_cmd) + ["-in", deck.name, "-log", log.name, "-nocite"], forward_stop=False)
     text = log.read_text(errors="replace")
     loops = _LOOP.findall(text)
@@ -133,7 +143,7 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
         "lammps_version": version.group(1) if version else "unknown",
         "resumed_from": found[0] if found else None,
     })
-    return finish(job.scene, workdir)
+    return finish(rundir.scene(), workdir)
 
 
 def _check_ranks(rundir: RunDir, launcher: str) -> None:

@@ -13,12 +13,16 @@ import os
 import socket
 from dataclasses import dataclass
 
+from ..precision import lengthened
 from .points import Job, Study
 from .schedulers import scheduler_alive
 
 
 def run_complete(job: Job) -> bool:
-    return job.rundir.is_complete()
+    """The job's run is finished and gives what the job asks (a shorter run of the same
+    state point, or one short of its precision target, is extended when the job runs)."""
+    rundir = job.rundir
+    return rundir.is_complete() and lengthened(rundir.scene(), job.scene, rundir.record()) is None
 
 
 def analysis_complete(job: Job) -> bool:
@@ -59,7 +63,8 @@ def job_states(study: Study, queued: dict[str, str] | None = None) -> dict[str, 
         elif not task:
             checkpoint = bool(job.rundir.checkpoints())
             detail = [f"queued as batch job {queued[job.key]}"] if job.key in queued else []
-            detail += ["resumes from checkpoint"] if checkpoint else []
+            detail += ["extends the finished run" if job.rundir.holds_run() else "resumes from checkpoint"] \
+                if checkpoint else []
             out[job.key] = JobState("pending", "; ".join(detail))
         elif task["state"] == "failed":
             out[job.key] = JobState("failed", task.get("error", ""))

@@ -1,0 +1,244 @@
+"""Runs to a precision and extended runs: the stopping rule, the cap, the identity that leaves
+the run length out, extending a finished run (alone and in a study), and a kill mid-run."""
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import lmpgran
+from lmpgran import stats
+from lmpgran.engine import extend, latest_checkpoint, run
+from lmpgran.errors import InputError
+from lmpgran.identity import scene_key
+from lmpgran.packing import packing_key
+from lmpgran.precision import lengthened, next_strain
+from lmpgran.scenes import Material, PlaneShear, Poiseuille
+from lmpgran.thermo import read_thermo
+
+#: A wide size distribution (+-40%): mu decorrelates within a few thermo rows (g ~ 1.5), so a
+#: 300-grain run reaches 2% within a strain of a few.
+WIDE = Material(polydispersity=0.4)
+FAST = dict(grains=300, inertial_number=0.1, transient_strain=0.5, seed=2, material=WIDE)
+
+
+def contiguous(thermo, scene):
+    """Thermo rows on every interval from the first to the last, none twice."""
+    steps = thermo["step"].to_numpy()
+    return steps[0] == scene.thermo_every and bool((np.diff(steps) == scene.thermo_every).all())
+
+
+def tilt_rates(path):
+    """d(xy)/dt over each pair of dump frames, per unit of the first frame's height (fix deform's
+    erate), with box flips (xy jumping by -lx) undone."""
+    frames = path.read_text().split("ITEM: TIMESTEP\n")[1:]
+    steps, xy, lx, ly = [], [], [], []
+    for frame in frames:
+        lines = frame.splitlines()
+        (xlo, xhi, tilt), (ylo, yhi, _) = (map(float, lines[i].split()) for i in (4, 5))
+        # Dumps give the bounding box of a triclinic cell: it is wider than lx by |xy|.
+        steps.append(int(lines[0])), xy.append(tilt), lx.append(xhi - xlo - abs(tilt)), ly.append(yhi - ylo)
+    step = np.diff(xy)
+    step = np.where(step < -0.5 * np.array(lx[1:]), step + np.array(lx[1:]), step)
+    return step / np.diff(steps) / ly[0]
+
+
+def steady_mu_of(workdir, transient):
+    thermo = read_thermo(workdir / "thermo.dat")
+    return stats.estimate(thermo["mu"][thermo["strain"] >= transient], warn=False)
+
+
+# ---- the scene fields ---------------------------------------------------------------------
+
+def test_target_error_takes_a_fraction_or_a_percentage_and_fixes_the_cap():
+    scene = PlaneShear(strain=2.0, target_error="0.5%")
+    assert scene.target_error == 0.005 and scene.max_strain == 40.0  # 20 x strain, fixed now
+    assert PlaneShear(strain=2.0, target_error=0.005, max_strain=7).max_strain == 7.0
+    assert "target_error" not in PlaneShear().to_dict()  # plain scenes keep their files
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"target_error": 0}, "target_error: must be a relative error in (0, 0.5)"),
+    ({"target_error": 0.6}, "target_error: must be a relative error in (0, 0.5)"),
+    ({"target_error": "2 percent"}, "target_error: expected a fraction such as 0.005"),
+    ({"target_error": 0.01, "max_strain": 1.0}, "max_strain: must be >= strain=2"),
+    ({"max_strain": 10.0}, "max_strain: only with target_error"),
+])
+def test_bad_precision_fields_are_named(fields, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        PlaneShear(strain=2.0, **fields)
+
+
+def test_cli_precision_flag_is_checked_before_anything_runs(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "lmpgran.cli", "run", "plane-shear", "--precision", "0%",
+                           "--out", str(tmp_path / "r")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "lmpgran: error: target_error: must be a relative error in (0, 0.5) (e.g. 0.005 or '0.5%'), got '0%'"]
+    assert not (tmp_path / "r").exists()
+
+
+# ---- the identity -------------------------------------------------------------------------
+
+def test_the_identity_leaves_out_the_run_length_and_the_target():
+    short = PlaneShear(grains=300, strain=2.0)
+    assert scene_key(short) == scene_key(PlaneShear(grains=300, strain=9.0)) \
+        == scene_key(PlaneShear(grains=300, strain=2.0, target_error=0.01, max_strain=5))
+    assert scene_key(short) != scene_key(PlaneShear(grains=300, strain=2.0, seed=2))
+    assert packing_key(short) == packing_key(PlaneShear(grains=300, strain=9.0))
+    assert scene_key(Poiseuille(height=12, time=10)) == scene_key(Poiseuille(height=12, time=20))
+    from lmpgran.commands.simulate import default_run_directory
+    assert default_run_directory(short) == default_run_directory(PlaneShear(grains=300, strain=9.0))
+
+
+def test_lengthened_asks_for_the_longer_run_only():
+    short, long = PlaneShear(strain=2.0), PlaneShear(strain=3.0)
+    assert lengthened(short, long, {}).strain == 3.0
+    assert lengthened(long, short, {}) is None  # a longer run gives what a shorter one asks
+    met = {"precision": {"met": True, "relative_error": 0.01, "target_error": 0.01}}
+    aimed = PlaneShear(strain=2.0, target_error=0.01)
+    assert lengthened(aimed, aimed, met) is None
+    tighter = lengthened(aimed, PlaneShear(strain=2.0, target_error=0.005), met)
+    assert tighter.target_error == 0.005 and tighter.strain == 2.0
+
+
+# ---- runs to a precision ------------------------------------------------------------------
+
+def test_run_to_precision_stops_within_the_target(tmp_path):
+    scene = PlaneShear(strain=1.0, target_error="2%", dump_strain=0.1, **FAST)
+    result = run(scene, tmp_path / "r", progress=False)
+    reached = result.record["precision"]
+    # Recomputed from the thermo file alone: within the target, on enough independent samples.
+    mu = steady_mu_of(result.workdir, scene.transient_strain)
+    assert mu.relative_error <= 0.02 and mu.n_eff >= stats.MIN_INDEPENDENT
+    assert reached["met"] and reached["stopped_by"] == "target"
+    assert math.isclose(reached["relative_error"], mu.relative_error, rel_tol=1e-12)
+    # It had to run past its first strain, records how far, and the steps match that strain.
+    assert 1.0 < reached["strain"] == result.record["scene"]["strain"] <= 2.0 * 2.0
+    assert result.record["steps_run"] == scene.steps_for(reached["strain"])
+    assert result.record["core_seconds"] == pytest.approx(result.record["wall_seconds"] * 1)
+    assert contiguous(result.thermo, scene)
+    assert result.thermo["strain"].iloc[-1] <= reached["strain"]
+    assert "precision: target 2% met at strain" in result.summary()
+    # The box shears at the imposed rate through every extension (fix deform's tilt keeps its
+    # rate only if the run's stop stays put as the run grows).
+    rates = tilt_rates(result.workdir / "dump.lammpstrj") / scene.timestep
+    np.testing.assert_allclose(rates, scene.shear_rate_value, rtol=1e-6)
+    print(f"\n2% run: strain {reached['strain']:.3f}, mu {mu}, relative error {mu.relative_error:.4f}, "
+          f"{result.record['core_seconds']:.2f} core-seconds")
+    assert next_strain(lmpgran.rundir.read_scene(result.workdir), result.thermo) is None
+
+
+def test_a_max_strain_too_small_is_said_plainly(tmp_path):
+    scene = PlaneShear(strain=0.8, target_error=0.002, max_strain=1.2, **FAST)
+    result = run(scene, tmp_path / "r", progress=False)
+    reached = result.record["precision"]
+    assert not reached["met"] and reached["stopped_by"] == "max_strain" and reached["strain"] == 1.2
+    assert reached["relative_error"] > 0.002
+    assert result.record["steps_run"] == scene.steps_for(1.2)
+    assert "precision: target 0.2% NOT met: stopped at max_strain 1.2" in result.summary()
+
+
+def test_sigkill_mid_precision_run_then_resume_completes_to_the_target(tmp_path):
+    workdir = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-m", "lmpgran.cli", "run", "plane-shear", "--grains", "300",
+                             "--I", "0.1", "--strain", "1", "--transient", "0.5", "--seed", "2",
+                             "--polydispersity", "0.4", "--precision", "2%", "--checkpoint-strain", "0.25",
+                             "--out", str(workdir), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Killed once the run has grown past its first strain and checkpointed beyond it.
+    deadline = time.monotonic() + 120
+    def strain_reached():
+        path = workdir / "thermo.dat"
+        return read_thermo(path)["strain"].max() if path.exists() and path.stat().st_size else 0.0
+
+    while not strain_reached() >= 1.35:
+        assert time.monotonic() < deadline and proc.poll() is None, "the run ended before the kill"
+        time.sleep(0.02)
+    proc.kill()
+    proc.communicate()
+    assert not (workdir / "run.json").exists()
+    grown = json.loads((workdir / "scene.json").read_text())["strain"]
+    assert grown > 1.0  # the current length is on disk, for the resume
+    _, step = latest_checkpoint(workdir)
+    assert step > PlaneShear(strain=1.0, **FAST).steps
+
+    done = subprocess.run([sys.executable, "-m", "lmpgran.cli", "resume", str(workdir), "--no-progress"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    record = json.loads((workdir / "run.json").read_text())
+    assert record["precision"]["met"] and record["resumed_from"] is not None
+    mu = steady_mu_of(workdir, 0.5)
+    assert mu.relative_error <= 0.02
+    scene = lmpgran.rundir.read_scene(workdir)
+    assert contiguous(read_thermo(workdir / "thermo.dat"), scene)
+    assert record["steps_run"] < scene.steps  # resumed, not rerun
+    assert record["core_seconds"] > record["wall_seconds"]  # the killed execution's share counts
+
+
+# ---- extending a finished run -------------------------------------------------------------
+
+def test_extended_run_continues_without_a_gap_and_agrees_with_a_straight_run(tmp_path):
+    short = PlaneShear(grains=300, inertial_number=0.1, strain=1.0, transient_strain=0.3, seed=4,
+                       dump_strain=0.1)
+    first = run(short, tmp_path / "extended", progress=False)
+    extended = lmpgran.extend(tmp_path / "extended", strain=2.0, progress=False)
+    straight = run(dataclasses.replace(short, strain=2.0), tmp_path / "straight", progress=False)
+    long = straight.record["scene"]
+    assert extended.record["scene"] == long
+    # Continued from the final checkpoint (on the last whole thermo interval), not rerun.
+    assert extended.record["resumed_from"] is not None
+    assert extended.record["steps_run"] < short.steps // 10 + short.steps
+    assert extended.record["steps_run"] == straight.record["steps_run"] - short.steps // short.output_every * short.output_every
+    assert extended.record["core_seconds"] > first.record["core_seconds"]
+    # No thermo row or dump frame missing or twice.
+    assert list(extended.thermo["step"]) == list(straight.thermo["step"])
+    assert contiguous(extended.thermo, short)
+    lines = (extended.workdir / "dump.lammpstrj").read_text().splitlines()
+    frames = [int(lines[i + 1]) for i, line in enumerate(lines) if line == "ITEM: TIMESTEP"]
+    assert frames == list(range(0, straight.record["steps_run"] + 1, short.dump_every))
+    # The steady window is the whole of it, recomputed (not the first run's numbers).
+    assert extended.mu.mean == pytest.approx(steady_mu_of(extended.workdir, 0.3).mean, rel=0.3)
+    for name in ("mu", "phi"):
+        a, b = extended.steady[name], straight.steady[name]
+        assert abs(a.mean - b.mean) <= 3 * math.hypot(a.error, b.error), name
+    difference = np.abs(extended.thermo["mu"].to_numpy() - straight.thermo["mu"].to_numpy())
+    print(f"\nextended mu {extended.mu} vs straight {straight.mu}; thermo rows identical up to step "
+          f"{extended.thermo['step'].iloc[np.argmax(difference > 0)] if difference.any() else 'the end'}")
+
+
+def test_extend_refuses_what_it_cannot_do(tmp_path):
+    scene = PlaneShear(grains=300, inertial_number=0.1, strain=0.4, transient_strain=0.1, seed=4)
+    run(scene, tmp_path / "r", progress=False)
+    with pytest.raises(InputError, match=r"strain: must be a number > the run's strain=0.4"):
+        extend(tmp_path / "r", strain=0.3)
+    with pytest.raises(InputError, match="strain: extending a plane-shear run needs its new strain"):
+        extend(tmp_path / "r", time=5.0)
+    with pytest.raises(InputError, match="has no readable scene.json"):
+        extend(tmp_path / "nothing", strain=1.0)
+
+
+def test_study_asking_for_more_strain_extends_the_shorter_run(tmp_path):
+    from lmpgran.study import job_states, load_study, run_job
+
+    def study(strain):
+        path = tmp_path / f"s{strain}.toml"
+        path.write_text(f'[study]\nname = "longer"\n[scene]\ngrains = 300\nstrain = {strain}\n'
+                        f'transient_strain = 0.2\nseed = 6\n[sweep]\ninertial_number = [0.1]\n')
+        return load_study(path, root=tmp_path / "root")
+
+    short, long = study(0.5), study(1.0)
+    assert short.jobs[0].key == long.jobs[0].key  # one job directory
+    first = run_job(short.jobs[0])
+    assert job_states(short)[short.jobs[0].key].state == "done"
+    state = job_states(long)[long.jobs[0].key]
+    assert (state.state, state.detail) == ("pending", "extends the finished run")
+    again = run_job(long.jobs[0])
+    assert again.record["scene"]["strain"] == 1.0
+    assert 0 < again.record["steps_run"] < long.jobs[0].scene.steps - first.record["steps_run"] + long.jobs[0].scene.output_every
+    assert job_states(long)[long.jobs[0].key].state == "done"
+    assert job_states(short)[short.jobs[0].key].state == "done"  # the longer run serves both
