@@ -76,7 +76,8 @@ def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | No
     rundir = RunDir(workdir)
     workdir = rundir.path
     if rundir.holds_run():
-        raise InputError(f"workdir: {workdir} already holds a run; use resume or a new directory")
+        raise InputError(f"workdir: {workdir} already holds a run; use resume, 'lmpgran extend' "
+                         f"for a longer one, or a new directory")
     if rundir.checkpoints():
         # Starting afresh would lose it, and its stale checkpoints could mix into a later resume.
         raise InputError(f"workdir: {workdir} holds an unfinished run; continue it with "

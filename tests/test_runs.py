@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lmpgran.decks import render_deck
-from lmpgran.engine import resume, run
+from lmpgran.engine import latest_checkpoint, resume, run
 from lmpgran.lammps_env import lmp_executable
 from lmpgran.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
 from lmpgran.profiles import SHEAR_STRIP_COLUMNS, read_strips
@@ -106,6 +106,9 @@ def test_resume_continues_from_the_last_checkpoint(tmp_path):
     # Pretend the run died after its last checkpoint: no record, outputs run past the checkpoint.
     for name in ("run.json", ".execute.json"):
         (cut / name).unlink()
+    # The newest checkpoint is the run's final one (on its last whole thermo interval): drop it,
+    # so that the run dies, as it were, a while after the older one.
+    (cut / latest_checkpoint(cut)[0]).unlink()
     resumed = resume(cut, progress=False)
     assert resumed.record["resumed_from"] in ("checkpoint.a.restart", "checkpoint.b.restart")
     assert 0 < resumed.record["steps_run"] < TINY.steps

@@ -14,6 +14,7 @@ import socket
 from dataclasses import dataclass
 
 from ..precision import lengthened
+from ..rundir import RUN_RECORD, recorded_scene
 from .points import Job, Study
 from .schedulers import scheduler_alive
 
@@ -21,8 +22,11 @@ from .schedulers import scheduler_alive
 def run_complete(job: Job) -> bool:
     """The job's run is finished and gives what the job asks (a shorter run of the same
     state point, or one short of its precision target, is extended when the job runs)."""
-    rundir = job.rundir
-    return rundir.is_complete() and lengthened(rundir.scene(), job.scene, rundir.record()) is None
+    record = job.rundir.record()
+    if not (record and record.get("status") == "complete"):
+        return False
+    ran = record.get("scene")
+    return ran is None or lengthened(recorded_scene(ran, RUN_RECORD), job.scene, record) is None
 
 
 def analysis_complete(job: Job) -> bool:
