@@ -325,7 +325,8 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             next_checkpoint = (step // scene.checkpoint_every + 1) * scene.checkpoint_every
             # The last whole output interval is checkpointed: a finished run can be extended.
             last_whole = total // unit * unit
-            target = min(total, step + chunk_units * unit, next_checkpoint,
+            # On multiples of unit even after a run to a precision grew from a step between them.
+            target = min(total, (step // unit + chunk_units) * unit, next_checkpoint,
                          last_whole if step < last_whole else total)
             chunk_started = time.perf_counter()
             # start/stop span the whole of this execution, as one `run total upto` would.

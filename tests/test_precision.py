@@ -12,7 +12,7 @@ import pytest
 
 import lmpgran
 from lmpgran import stats
-from lmpgran.engine import extend, latest_checkpoint, run
+from lmpgran.engine import checkpoint_step, extend, latest_checkpoint, run
 from lmpgran.errors import InputError
 from lmpgran.identity import scene_key
 from lmpgran.packing import packing_key
@@ -110,7 +110,9 @@ def test_lengthened_asks_for_the_longer_run_only():
 
 def test_run_to_precision_stops_within_the_target(tmp_path):
     scene = PlaneShear(strain=1.0, target_error="2%", dump_strain=0.1, **FAST)
-    result = run(scene, tmp_path / "r", progress=False)
+    # A checkpoint after every chunk: each on a whole thermo interval, also after the run grew.
+    result = run(scene, tmp_path / "r", progress=False, checkpoint_seconds=1e-9)
+    assert all(checkpoint_step(path) % scene.output_every == 0 for path in result.workdir.glob("checkpoint.*"))
     reached = result.record["precision"]
     # Recomputed from the thermo file alone: within the target, on enough independent samples.
     mu = steady_mu_of(result.workdir, scene.transient_strain)
@@ -220,6 +222,21 @@ def test_extend_refuses_what_it_cannot_do(tmp_path):
         extend(tmp_path / "r", time=5.0)
     with pytest.raises(InputError, match="has no readable scene.json"):
         extend(tmp_path / "nothing", strain=1.0)
+
+
+def test_study_sets_a_precision_per_job(tmp_path):
+    from lmpgran.study import load_study
+
+    path = tmp_path / "s.toml"
+    path.write_text('[study]\nname = "aims"\n[scene]\ngrains = 300\nstrain = 2.0\n'
+                    '[[case]]\ninertial_number = 0.1\ntarget_error = "1%"\n'
+                    '[[case]]\ninertial_number = 0.01\ntarget_error = 0.02\nmax_strain = 8.0\n'
+                    '[[case]]\ninertial_number = 0.001\n')
+    jobs = load_study(path, root=tmp_path / "root").jobs
+    assert [(j.scene.target_error, j.scene.max_strain) for j in jobs] == [(0.01, 40.0), (0.02, 8.0), (None, None)]
+    path.write_text(path.read_text().replace('target_error = "1%"', 'target_error = "1 %%"'))
+    with pytest.raises(InputError, match=r"target_error: expected a fraction"):
+        load_study(path, root=tmp_path / "root")
 
 
 def test_study_asking_for_more_strain_extends_the_shorter_run(tmp_path):

@@ -12,6 +12,10 @@ A study file has these tables (every other key is an error naming the key and th
     [resources] ranks, time: per-job defaults for batch submission (``ntasks``: the
                 deprecated name of ``ranks``)
 
+A job's table may set ``target_error`` (``"1%"`` or 0.01; and ``max_strain``) to run that
+state point to a precision of its mu (lmpgran.precision). The run length and the target are not
+part of a job's identity: a study asking for a longer run of a job extends the run it has.
+
 A job's table may name a Table 1 ``preset`` (``preset_quick = true``: its scaled-down variant):
 the preset's parameters are the base that the job's other keys override.
 
