@@ -255,8 +255,10 @@ def test_resumed_run_writes_each_contact_frame_once(tmp_path):
     a, b = read_local_dump(full.workdir / CONTACT_DUMP), read_local_dump(cut / CONTACT_DUMP)
     assert b.steps.tolist() == a.steps.tolist() == [k * scene.contact_every for k in range(len(a))]
     restart = scene.steps - resumed.record["steps_run"]
-    for k in np.flatnonzero(a.steps <= restart):  # before the restart, the very same contacts
+    for k in np.flatnonzero(a.steps < restart):  # before the restart, the very same contacts
         assert all(np.array_equal(a.frame(k)[c], b.frame(k)[c]) for c in CONTACT_COLUMNS)
+    # The restart step's own frame (the run's final checkpoint is on one) is rewritten by the
+    # resumed run, from its rebuilt neighbour lists: it is not compared here.
 
 
 def test_scene_contact_strain_is_checked_and_keeps_old_hashes():
