@@ -259,3 +259,14 @@ def test_study_asking_for_more_strain_extends_the_shorter_run(tmp_path):
     assert 0 < again.record["steps_run"] < long.jobs[0].scene.steps - first.record["steps_run"] + long.jobs[0].scene.output_every
     assert job_states(long)[long.jobs[0].key].state == "done"
     assert job_states(short)[short.jobs[0].key].state == "done"  # the longer run serves both
+
+
+def test_wall_scene_extends_in_time(tmp_path):
+    scene = Poiseuille(height=10, gravity_number=0.1, time=6, thermo_time=0.5, profile_time=1, seed=2)
+    first = run(scene, tmp_path / "pf", progress=False)
+    longer = extend(tmp_path / "pf", time=12, progress=False)
+    assert longer.record["scene"]["time"] == 12.0 and longer.record["resumed_from"] is not None
+    # Continued from the checkpoint on the last whole profile block: less than a block redone.
+    assert 0 < longer.record["steps_run"] - (scene.steps_for(12.0) - scene.steps) < scene.output_every
+    assert contiguous(longer.thermo, scene) and longer.thermo["step"].iloc[-1] > first.thermo["step"].iloc[-1]
+    assert len(longer.thermo) == scene.steps_for(12.0) // scene.thermo_every
