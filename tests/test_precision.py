@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import lmpgran
@@ -270,3 +271,40 @@ def test_wall_scene_extends_in_time(tmp_path):
     assert 0 < longer.record["steps_run"] - (scene.steps_for(12.0) - scene.steps) < scene.output_every
     assert contiguous(longer.thermo, scene) and longer.thermo["step"].iloc[-1] > first.thermo["step"].iloc[-1]
     assert len(longer.thermo) == scene.steps_for(12.0) // scene.thermo_every
+
+
+def _alternating(rows, mean, relative_error, spacing=0.02, start=0.0):
+    """A thermo table whose mu alternates about ``mean``: pymbar's g is 1, so the relative
+    standard error of mu is exactly std/sqrt(n)/mean = ``relative_error`` (even ``rows``)."""
+    half = relative_error * mean * math.sqrt(rows - 1)
+    mu = mean + half * (-1.0) ** np.arange(rows)
+    strain = start + np.arange(1, rows + 1) * spacing
+    return pd.DataFrame({"step": np.arange(1, rows + 1) * 10, "strain": strain, "mu": mu})
+
+
+@pytest.mark.parametrize("rows, relative_error, factor", [
+    (100, 0.011, 1.1**2 * 1.2),  # the 1/sqrt(length) law, with its margin
+    (100, 0.030, 2.0),           # at most doubled
+    (16, 0.001, 20 / 16 * 1.2),  # within the target on too few independent samples
+])
+def test_next_strain_follows_the_error_of_the_mean(rows, relative_error, factor):
+    thermo = _alternating(rows, 0.4, relative_error)
+    scene = PlaneShear(strain=rows * 0.02, transient_strain=0.0, target_error=0.01, max_strain=100)
+    assert stats.estimate(thermo["mu"], warn=False).relative_error == pytest.approx(relative_error, rel=1e-9)
+    assert next_strain(scene, thermo) == pytest.approx(factor * scene.strain, rel=1e-9)
+
+
+def test_next_strain_grows_by_at_least_a_tenth():
+    # A long transient: the law asks for 1.5 + 0.5 x 1.02^2 x 1.2 = 2.12 < 1.1 x 2.
+    thermo = _alternating(100, 0.4, 0.0102, spacing=0.005, start=1.5)
+    scene = PlaneShear(strain=2.0, transient_strain=1.5, target_error=0.01)
+    assert next_strain(scene, thermo) == pytest.approx(2.2, rel=1e-12)
+
+
+def test_next_strain_stops_at_the_target_and_at_the_cap():
+    thermo = _alternating(100, 0.4, 0.009)
+    assert next_strain(PlaneShear(strain=2.0, transient_strain=0.0, target_error=0.01), thermo) is None
+    thermo = _alternating(100, 0.4, 0.05)
+    capped = PlaneShear(strain=2.0, transient_strain=0.0, target_error=0.01, max_strain=2.5)
+    assert next_strain(capped, thermo) == 2.5
+    assert next_strain(dataclasses.replace(capped, strain=2.5), thermo) is None
