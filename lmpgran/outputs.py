@@ -23,6 +23,7 @@ import pandas as pd
 from . import __version__
 from .display import html_table
 from .errors import InputError, SimulationError
+from .precision import report as precision_report, summary_line
 from .profiles import read_profiles
 from .provenance import environment
 from .recipes import recipe_for
@@ -57,7 +58,10 @@ class RunResult:
 
     def summary(self) -> str:
         scene = recorded_scene(self.record["scene"], RUN_RECORD)
-        return recipe_for(scene).summary(scene, self.steady, self.record)
+        text = recipe_for(scene).summary(scene, self.steady, self.record)
+        if self.record.get("precision"):
+            text += f"\n{summary_line(self.record['precision'])}, {self.record['core_seconds']:.4g} core-seconds"
+        return text
 
     def _repr_html_(self) -> str:
         """The notebook view: the scene, the steady values with their errors, and provenance."""
@@ -126,6 +130,8 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "dump": DUMP_FILE if scene.dump_every else None,
         "ranks": executed["ranks"],
         "wall_seconds": executed["wall_seconds"],
+        # Every execution of the run (resumes and extensions add up), wall seconds x ranks.
+        "core_seconds": executed.get("core_seconds", executed["wall_seconds"] * executed["ranks"]),
         "steps_run": executed["steps_run"],
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
@@ -134,6 +140,8 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         **reported,
         "provenance": provenance_record(scene, rundir, executed),
     }
+    if getattr(scene, "target_error", None) is not None:
+        record["precision"] = precision_report(scene, thermo)
     if rundir.holds_run():
         raise SimulationError(f"{rundir.record_file} appeared while running: two runs share {workdir}")
     rundir.write_record(record)

@@ -218,6 +218,16 @@ class RunDir:
         others = [e for e in self.executions() if e.get("start") != entry["start"]]
         write_json(self.executions_file, {"executions": [*others, entry]})
 
+    def core_seconds(self) -> float:
+        """The core-seconds of every execution so far (0 for a fresh run directory)."""
+        return float(sum(e.get("core_seconds") or 0.0 for e in self.executions()))
+
+    def write_length(self, scene_data: dict, deck_text: str) -> None:
+        """Set a run's length: its scene (with a new ``strain`` or ``time``) and its
+        standalone deck, both atomically (an extension or a run to a precision)."""
+        write_json(self.scene_file, scene_data)
+        write_text(self.deck, deck_text)
+
     def task(self) -> dict | None:
         return read_json(self.task_file)
 
