@@ -1,9 +1,11 @@
 """`lmpgran reproduce`: the paper's results from real runs, in one Markdown report with figures.
 
-The runs come from the declarative studies in ``workflows/`` (``quick.toml`` here; the three
-full-size studies on a cluster, through ``lmpgran study submit``), plus one plane-shear run at
-I = 0.01 with in-situ stress strips for Fig. 1. Every number in the report is measured in this
-output directory; where the reduced study cannot resolve a number, the report says so.
+The runs come from the declarative studies in ``workflows/``: ``quick.toml`` (plus one
+plane-shear run at I = 0.01 with in-situ stress strips for Fig. 1), ``medium.toml`` (sized to
+about 90 minutes on 2 cores) and ``full.toml`` (on a cluster, through ``lmpgran study submit``),
+whose Fig. 1 run is a case of the study. Every number in the report is measured in this output
+directory; where a study cannot resolve a number, the report says so, and the verdicts table
+gives each of the paper's claims our value, its error bar and agree or disagree at 2σ.
 """
 from __future__ import annotations
 
@@ -28,18 +30,28 @@ PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
 
 @dataclass(frozen=True)
 class Plan:
-    """What a reproduction runs: its studies and the Fig. 1 run."""
+    """What a reproduction runs: its studies, which of their cases (job labels up to the first
+    comma) give mu(I), the cluster sizes and Fig. 1, and the Fig. 1 run when no case does."""
 
     name: str
     studies: tuple[str, ...]
     profile_grains: int
     profile_strain: float
     accuracy: str  # the accuracy preset: "quick" or "full"
+    rheology_case: str = "ps"
+    cluster_case: str = "ps"
+    profile_case: str | None = None  # None: the separate Fig. 1 run of profile_run
+    #: Atom-steps/s per core of the printed estimate: DESIGN.md's lower bound for pair granular
+    #: in 2D on one core (5.3-6.5e6), so that the estimate errs long.
+    rate: float = 5.3e6
 
 
 QUICK = Plan("quick", ("quick.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick")
-FULL = Plan("full", ("plane_shear_sweep.toml", "table1_psg.toml", "table1_pf.toml"),
-            profile_grains=10_000, profile_strain=50.0, accuracy="full")
+MEDIUM = Plan("medium", ("medium.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick",
+              cluster_case="clusters", profile_case="fig1")
+FULL = Plan("full", ("full.toml",), profile_grains=10_000, profile_strain=50.0, accuracy="full",
+            profile_case="fig1")
+PLANS = {plan.name: plan for plan in (QUICK, MEDIUM, FULL)}
 
 
 def workflow(name: str) -> Path:
@@ -54,11 +66,40 @@ def workflow(name: str) -> Path:
 
 # ---- runs ---------------------------------------------------------------------------------
 
-def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: bool):
-    """Load (and, with ``run``, run locally) the plan's studies under ``out/study``."""
-    from .study import load_study, run_complete, run_local
+def plan_studies(plan: Plan, out: Path) -> list:
+    """The plan's studies, with their jobs under ``out/study/<file stem>``."""
+    from .study import load_study
 
-    studies = [load_study(workflow(name), root=out / "study" / Path(name).stem) for name in plan.studies]
+    return [load_study(workflow(name), root=Path(out) / "study" / Path(name).stem) for name in plan.studies]
+
+
+def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
+    """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate``, and the
+    wall time on ``workers`` cores (ideal sharing, but never below the longest job)."""
+    from .study import estimate, run_complete
+
+    rows = [(hours, run_complete(job)) for study in studies
+            for job, hours in zip(study.jobs, estimate(study, plan.rate)["core_hours"])]
+    todo = [hours for hours, done in rows if not done]
+    remaining = float(sum(todo))
+    return {"jobs": len(rows), "unfinished": len(todo), "rate": plan.rate,
+            "core_hours": float(sum(hours for hours, _ in rows)), "remaining_core_hours": remaining,
+            "wall_hours": max(remaining / workers, max(todo, default=0.0)), "workers": workers}
+
+
+def describe_estimate(cost: dict) -> str:
+    return (f"estimate: {cost['unfinished']} of {cost['jobs']} runs to go, {cost['remaining_core_hours']:.2f} "
+            f"core-hours ({cost['core_hours']:.2f} for the whole study), about {60 * cost['wall_hours']:.0f} min "
+            f"of wall time on {cost['workers']} core(s), at {cost['rate']:.3g} atom-steps/s per core "
+            "(lmpgran.study.cost; packings, analysis and the speed-against-error study come on top)")
+
+
+def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: bool, studies=None):
+    """Load (and, with ``run``, run locally) the plan's studies under ``out/study``; ``studies``
+    (already loaded, e.g. a submission's manifest) replace the plan's files."""
+    from .study import run_complete, run_local
+
+    studies = plan_studies(plan, out) if studies is None else studies
     for study in studies:
         missing = [job for job in study.jobs if not run_complete(job)]
         if missing and run:
@@ -190,11 +231,20 @@ def scene_needs() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def case_of(job) -> str:
+    """The case a study job belongs to: its label up to the first comma (the sweep values)."""
+    return job.label.split(",")[0]
+
+
 def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: bool = True,
-              accuracy: bool = True, progress: bool = True, jobs: int | None = None) -> Path:
+              accuracy: bool = True, progress: bool = True, jobs: int | None = None,
+              studies=None) -> Path:
     """Run (or collect) everything behind the paper's results; write ``out/report.md``.
 
     ``workers`` local runs go at once; ``jobs`` is its deprecated name (removed in the next release).
+    ``studies`` (loaded studies, e.g. a submission's manifest) replace the plan's study files;
+    the report is then built from their finished jobs in place. Rerunning skips the finished
+    runs and resumes the killed ones, so a plan may run in pieces.
     """
     if jobs is not None:
         warnings.warn("reproduce(jobs=...) is deprecated; use workers=", DeprecationWarning, stacklevel=2)
@@ -209,21 +259,36 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    studies = run_studies(plan, out, workers=workers, run=run, progress=progress)
-    fig1 = profile_run(plan, out, progress=progress)
+    studies = studies if studies is not None else plan_studies(plan, out)
+    cost = plan_estimate(plan, studies, workers)
+    studies = run_studies(plan, out, workers=workers, run=run, progress=progress, studies=studies)
     jobs_done = [job for study in studies for job in study.jobs if run_complete(job)]
-    shear_dirs = [j.directory for j in jobs_done if j.scene.kind == "plane-shear"]
+    if plan.profile_case is None:
+        fig1 = profile_run(plan, out, progress=progress)
+    else:
+        from .outputs import result_of
+
+        fig1 = next((result_of(j.directory) for j in jobs_done if case_of(j) == plan.profile_case), None)
+        if fig1 is None:
+            raise InputError(f"study: no finished {plan.profile_case!r} job for Fig. 1")
+    plane = [j for j in jobs_done if j.scene.kind == "plane-shear"]
+    rheology_dirs = [j.directory for j in plane if case_of(j) == plan.rheology_case]
+    shear_dirs = [j.directory for j in plane if case_of(j) == plan.cluster_case]
     wall_dirs = [(j.label, j.directory) for j in jobs_done if j.scene.kind != "plane-shear"]
     lines = [f"# lmpgran reproduction of Kharel & Rognon ({plan.name})", "",
-             f"lmpgran {__version__}. Every number below was measured from the runs in `{out}`."]
+             f"lmpgran {__version__}. Every number below was measured from the runs in this directory.", "",
+             f"Printed before the runs: {describe_estimate(cost)}."]
 
     # Fig. 1(c-d): stress and velocity-gradient strips at I = 0.01.
     lines += section_fig1(fig1, figures)
-    # mu(I) and clusters from the plane-shear sweep.
+    # mu(I) from the rheology sweep, clusters from the cluster runs (the same runs in quick).
     sweep = plane_shear_clusters(shear_dirs)
-    fit = fit_local(sweep["I"].to_numpy(), sweep["mu"].to_numpy(), sweep["mu_err"].to_numpy())
+    rheology = sweep if rheology_dirs == shear_dirs else plane_shear_clusters(rheology_dirs)
+    fit = fit_local(rheology["I"].to_numpy(), rheology["mu"].to_numpy(), rheology["mu_err"].to_numpy())
     lines += section_fig2(shear_dirs, sweep, figures)
-    rheology_lines, fitted_law = section_rheology(sweep)
+    if rheology is not sweep:
+        lines += section_finite_size(rheology, sweep)
+    rheology_lines, fitted_law = section_rheology(rheology)
     lines += rheology_lines
     size_fits = []
     for _, row in sweep.iterrows():
@@ -245,20 +310,28 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     comparisons = wall_comparisons(wall_dirs, fitted_law)
     lines += section_walls(comparisons, figures, model_figures)
     lines += section_calibration(comparisons, fitted_law)
+    heights = {j.label: j.scene.height for j in jobs_done if j.scene.kind != "plane-shear"}
+    lines += section_xi_over_ell(comparisons, heights)
 
-    # The numbers table.
+    # The numbers table, and the verdict on each of the paper's claims.
     lines += section_numbers(fit, scaling, comparisons, plan)
+    claims = paper_claims(rheology, scaling["grain"], cutoff_scaling(sweep, size_fits), comparisons)
+    lines += section_verdicts(claims, read_causes(out))
     lines += ["", "## Model only what a scene needs", "",
               "The fixes and computes of each scene's deck, and the deck section (its comment) that holds them:",
               "", _table(scene_needs())]
     if accuracy:
         lines += section_accuracy(out / "accuracy", plan)
-    records = [json.loads(p.read_text()) for p in out.rglob(RUN_RECORD)]
+    # This directory's runs, and the study's wherever its jobs live (a submission's root).
+    paths = {p.resolve() for p in [*out.rglob(RUN_RECORD), *(job.rundir.record_file for job in jobs_done)]}
+    records = [json.loads(p.read_text()) for p in paths]
     wall = sum(r["wall_seconds"] for r in records)
+    core_hours = sum(r["wall_seconds"] * r.get("ranks", 1) for r in records) / 3600
     atom_steps = sum(r["atom_steps_per_second"] * r["wall_seconds"] for r in records)
     lines += ["", f"Cost: the {len(records)} runs in this directory took {wall / 60:.1f} min of wall time "
-                  f"({atom_steps:.3g} atom-steps); this report took {time.perf_counter() - started:.0f} s "
-                  "to build, reusing the runs already finished here."]
+                  f"({core_hours:.2f} core-hours, {atom_steps:.3g} atom-steps) against "
+                  f"the estimate of {cost['core_hours']:.2f} core-hours for the whole study; this report "
+                  f"took {time.perf_counter() - started:.0f} s to build, reusing the runs already finished here."]
     report = out / "report.md"
     write_text(report, "\n".join(lines) + "\n")
     return report
@@ -430,11 +503,22 @@ def section_rheology(sweep: pd.DataFrame):
     return lines, fitted_law
 
 
-def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> list[str]:
-    """Both mean cluster lengths and the cutoff ℓc of the size PDF per run; α of ⟨ℓ⟩_w and of ℓc."""
+def cutoff_scaling(sweep: pd.DataFrame, size_fits: list):
+    """α from the cutoffs ℓc ∝ I^−α of the runs whose cutoff is resolved (error bar below ℓc),
+    weighted by their error bars; None with fewer than two such runs."""
     from .analysis.clusters import fit_length_scaling
 
-    rows, cutoffs = [], []
+    cutoffs = [(row["I"], f.cutoff, f.cutoff_err) for (_, row), f in zip(sweep.iterrows(), size_fits)
+               if f and f.cutoff_err < f.cutoff]
+    if len(cutoffs) < 2:
+        return None
+    I, ell, err = map(np.array, zip(*cutoffs))
+    return fit_length_scaling(I, ell, errors=err)
+
+
+def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> list[str]:
+    """Both mean cluster lengths and the cutoff ℓc of the size PDF per run; α of ⟨ℓ⟩_w and of ℓc."""
+    rows = []
     for (_, row), f in zip(sweep.iterrows(), size_fits):
         rows.append({"I": row["I"], "⟨ℓ⟩_w (grain-weighted)": _estimate(row["ell_grain"], row["ell_grain_err"]),
                      "⟨ℓ⟩ per cluster": _estimate(row["ell_cluster"], row["ell_cluster_err"]),
@@ -442,15 +526,12 @@ def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> 
                      "ℓc": "-" if not f else _estimate(f.cutoff, f.cutoff_err) if f.cutoff_err < f.cutoff
                      else "unresolved (no cutoff within the data)",
                      "clusters": f.clusters if f else 0})
-        if f and f.cutoff_err < f.cutoff:  # resolved: distinguishable from no cutoff at all
-            cutoffs.append((row["I"], f.cutoff, f.cutoff_err))
     lines = ["", "## Cluster-size statistics", "",
              "P(ℓ) ∝ ℓ^−β exp(−ℓ/ℓc) fitted by maximum likelihood on all clusters (n ≥ 3 grains); ⟨ℓ⟩ error "
              "bars from the snapshot series (lmpgran.stats, correlated in time).", "", _table(pd.DataFrame(rows)), "",
              f"α from ⟨ℓ⟩_w ∝ I^−α: {_estimate(alpha_grain.alpha, alpha_grain.alpha_err)}."]
-    if len(cutoffs) >= 2:
-        I, ell, err = map(np.array, zip(*cutoffs))
-        alpha_c = fit_length_scaling(I, ell, errors=err)
+    alpha_c = cutoff_scaling(sweep, size_fits)
+    if alpha_c is not None:
         lines[-1] += (f" α from ℓc ∝ I^−α (weighted by the ℓc error bars): "
                       f"{_estimate(alpha_c.alpha, alpha_c.alpha_err)}, χ²/dof = {alpha_c.chi2_dof:.2g}.")
     else:
@@ -515,3 +596,191 @@ def section_accuracy(out: Path, plan: Plan) -> list[str]:
 def _run_cluster_length(result) -> tuple[float, float, list]:
     row = plane_shear_clusters([result.workdir]).iloc[0]
     return row["ell_grain"], row["ell_grain_err"], row["lengths"]
+
+
+def section_finite_size(small: pd.DataFrame, large: pd.DataFrame) -> list[str]:
+    """⟨ℓ⟩_w and μ at the inertial numbers run at both sizes (the rheology sweep and the cluster runs)."""
+    rows = []
+    for _, a in small.iterrows():
+        for _, b in large.iterrows():
+            if abs(a["I"] / b["I"] - 1) > 0.05:
+                continue
+            for name, column in (("⟨ℓ⟩_w", "ell_grain"), ("μ", "mu")):
+                diff, err = b[column] - a[column], math.hypot(a[f"{column}_err"], b[f"{column}_err"])
+                rows.append({"I": b["I"], "quantity": name, f"{a['grains']} grains": _estimate(a[column], a[f"{column}_err"]),
+                             f"{b['grains']} grains": _estimate(b[column], b[f"{column}_err"]),
+                             "difference": _estimate(diff, err), "verdict": _agreement(diff, err, 0.0)})
+    if not rows:
+        return []
+    return ["", "## Finite size: the same I at two sizes", "",
+            "The rheology sweep against the cluster runs, where both ran the same I: 'agree' means the "
+            "difference is within 2σ of zero.", "", _table(pd.DataFrame(rows))]
+
+
+def xi_over_ell(comparisons) -> dict[str, float]:
+    """⟨ξ⟩/⟨ℓ⟩ of each wall run (the models' length scales on its measured stresses)."""
+    return {label: c.mean_xi / c.mean_ell for label, c in comparisons
+            if c.mean_xi and c.mean_ell and np.isfinite(c.mean_xi) and np.isfinite(c.mean_ell)}
+
+
+def section_xi_over_ell(comparisons, heights: dict[str, float]) -> list[str]:
+    """⟨ξ⟩/⟨ℓ⟩ per Table 1 row at its own H, and its change with H between runs of one row at two
+    heights (the scaled-down ``<row>-quick`` and the full row, which differ only in H)."""
+    ratios = xi_over_ell(comparisons)
+    if not ratios:
+        return []
+    rows = [{"run": label, "H/d": heights.get(label), "⟨ξ⟩/⟨ℓ⟩": value, "paper": PAPER["xi_over_ell"]}
+            for label, value in ratios.items()]
+    pairs = [{"row": full, "H/d (quick)": heights[quick], "⟨ξ⟩/⟨ℓ⟩ (quick)": ratios[quick],
+              "H/d (full)": heights[full], "⟨ξ⟩/⟨ℓ⟩ (full)": ratios[full],
+              "d ln(⟨ξ⟩/⟨ℓ⟩) / d ln H": math.log(ratios[full] / ratios[quick]) / math.log(heights[full] / heights[quick])}
+             for full in ratios for quick in [f"{full}-quick"] if quick in ratios and heights[full] != heights[quick]]
+    lines = ["", "## ⟨ξ⟩/⟨ℓ⟩ per wall run", "", _table(pd.DataFrame(rows), ".3g")]
+    if pairs:
+        lines += ["", "The same row at two heights (ρgH/P_w and v_w d/H held): how ⟨ξ⟩/⟨ℓ⟩ moves with H. "
+                      "In PF, ⟨ξ⟩ depends only on the wall stress ratio while ⟨ℓ⟩ grows with H, so a ratio "
+                      "that falls with H is the size effect of issue 14, not physics.", "",
+                  _table(pd.DataFrame(pairs), ".3g")]
+    return lines
+
+
+# ---- the verdicts ----------------------------------------------------------------------------
+
+#: What a disagreement's cause slot says until the cause is measured (DIR/causes.toml fills it).
+CAUSE_TO_MEASURE = "to be measured: size, range, definition or physics"
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One of the paper's claims against our measurement.
+
+    ``relation`` is ``"="`` (ours should equal ``paper``) or ``">"`` (ours should exceed it);
+    ``note`` says what our value rests on.
+    """
+
+    name: str
+    value: float
+    error: float
+    paper: float
+    relation: str = "="
+    note: str = ""
+
+
+def judge(value: float, error: float, paper: float, relation: str = "=", sigmas: float = 2.0) -> str:
+    """'agree', 'disagree' or 'unresolved' at ``sigmas`` error bars.
+
+    ``"="``: agree when |value − paper| ≤ sigmas·error. ``">"``: agree when value − sigmas·error
+    > paper, disagree when value + sigmas·error < paper, unresolved in between. Without a finite,
+    positive error bar (or a finite value) nothing is resolved.
+    """
+    if relation not in ("=", ">"):
+        raise InputError(f"relation: {relation!r} must be '=' or '>'")
+    if not (np.isfinite(value) and np.isfinite(error) and error > 0):
+        return "unresolved"
+    if relation == "=":
+        return "agree" if abs(value - paper) <= sigmas * error else "disagree"
+    if value - sigmas * error > paper:
+        return "agree"
+    return "disagree" if value + sigmas * error < paper else "unresolved"
+
+
+def verdicts(claims: list[Claim], causes: dict[str, str] | None = None) -> pd.DataFrame:
+    """The verdicts table: per claim our value ± error, the paper's, z, agree/disagree at 2σ, and
+    for a disagreement its measured cause (``causes`` by claim name, else a slot to fill)."""
+    causes = causes or {}
+    rows = []
+    for c in claims:
+        verdict = judge(c.value, c.error, c.paper, c.relation)
+        z = abs(c.value - c.paper) / c.error if np.isfinite(c.error) and c.error > 0 else float("nan")
+        rows.append({"claim": c.name, "ours": _estimate(c.value, c.error), "paper": f"{c.relation} {c.paper:.3g}"
+                     if c.relation != "=" else f"{c.paper:.3g}", "z": z, "verdict": verdict,
+                     "cause": causes.get(c.name, CAUSE_TO_MEASURE) if verdict == "disagree" else "",
+                     "rests on": c.note})
+    return pd.DataFrame(rows)
+
+
+def mean_over_runs(values) -> tuple[float, float]:
+    """Mean of independent per-run values and its standard error (lmpgran.stats; nan from one run)."""
+    from .stats import estimate
+
+    values = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if len(values) < 2:
+        return (float(values[0]) if len(values) else float("nan")), float("nan")
+    e = estimate(values, warn=False)
+    return e.mean, e.error
+
+
+def ranking_claims(comparisons) -> list[Claim]:
+    """The paper's ranking of the models (Sect. 4: both nonlocal models beat the local law, and the
+    cluster model's errors are similar to the cooperative one's), per region and per law, as the
+    mean over wall runs of the differences of their log errors."""
+    from .continuum.compare import REGIONS
+
+    claims = []
+    if not comparisons:
+        return claims
+    laws = list(dict.fromkeys(law for _, c in comparisons for law in c.errors["law"]))
+    for law in laws:
+        for region in REGIONS:
+            column = f"log_rms_{region}"
+            per_run = []
+            for _, c in comparisons:
+                e = c.errors[c.errors["law"] == law][column]
+                per_run.append({m: float(e.get(m, np.nan)) for m in ("local", "cooperative", "cluster")})
+            for name, a, b, paper, relation in (
+                    ("local − cooperative", "local", "cooperative", 0.0, ">"),
+                    ("local − cluster", "local", "cluster", 0.0, ">"),
+                    ("cluster − cooperative", "cluster", "cooperative", 0.0, "=")):
+                diffs = [r[a] - r[b] for r in per_run]
+                value, error = mean_over_runs(diffs)
+                n = int(np.isfinite(diffs).sum())
+                claims.append(Claim(f"log error {name}, {region}, {law} law", value, error, paper, relation,
+                                    f"{n} wall runs"))
+    return claims
+
+
+def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons) -> list[Claim]:
+    """Every claim of the verdicts table, from the measured tables and fits."""
+    from .continuum.rheology import fit_rheology
+
+    claims = []
+    low, high = float(rheology["I"].min()), float(rheology["I"].max())
+    try:
+        line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=(5e-4, 0.1))
+        note = f"a line over the paper's range 5e-4 ≤ I ≤ 0.1; runs span {low:.2g}–{high:.2g} ({line.n} runs)"
+        claims += [Claim("μ0", line.mu0, line.mu0_err, PAPER["mu0"], note=note),
+                   Claim("b", line.b, line.b_err, PAPER["b"], note=note)]
+    except InputError as exc:
+        claims += [Claim(name, float("nan"), float("nan"), PAPER[name], note=str(exc)) for name in ("mu0", "b")]
+    claims.append(Claim("α (grain-weighted ⟨ℓ⟩)", alpha_grain.alpha, alpha_grain.alpha_err, PAPER["alpha"],
+                        note="the cluster runs"))
+    claims.append(Claim("α (cutoff ℓc)", *(alpha_cutoff.alpha, alpha_cutoff.alpha_err) if alpha_cutoff
+                        else (float("nan"), float("nan")), PAPER["alpha"],
+                        note="runs with a resolved cutoff" if alpha_cutoff else "fewer than two resolved cutoffs"))
+    ratios = xi_over_ell(comparisons)
+    value, error = mean_over_runs(list(ratios.values()))
+    claims.append(Claim("⟨ξ⟩/⟨ℓ⟩", value, error, PAPER["xi_over_ell"], note=f"mean over {len(ratios)} wall runs"))
+    return claims + ranking_claims(comparisons)
+
+
+def read_causes(out: Path) -> dict[str, str]:
+    """The measured causes of disagreements, by claim name, from ``out/causes.toml`` if present."""
+    from .scenes import read_toml
+
+    path = Path(out) / "causes.toml"
+    if not path.is_file():
+        return {}
+    causes = read_toml(path, "causes file")
+    bad = [k for k, v in causes.items() if not isinstance(v, str)]
+    if bad:
+        raise InputError(f"{path}: {bad[0]!r}: a cause must be a string")
+    return causes
+
+
+def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
+    return ["", "## Verdicts", "",
+            "Each of the paper's claims against ours: agree or disagree at 2σ of our error bar ('>': ours must "
+            "exceed the paper's value by 2σ; 'unresolved': neither). Ranking rows are means over the wall runs of "
+            "the difference of two models' log errors in one region; error bars over runs from lmpgran.stats. "
+            f"A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
+            _table(verdicts(claims, causes), ".2g")]

@@ -12,8 +12,15 @@ def register(subparsers) -> None:
                                                 "write a Markdown report with figures")
     size = r.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true", help="reduced sizes for 2 cores (the default)")
+    size.add_argument("--medium", action="store_true",
+                      help="workflows/medium.toml: the paper's numbers settled in about 90 min on 2 cores "
+                           "(prints its estimate first; rerun to resume)")
     size.add_argument("--full", action="store_true",
                       help="the paper's sizes, from studies already run (e.g. through `lmpgran study submit`)")
+    size.add_argument("--study", type=Path, metavar="FILE",
+                      help="build the report from the finished jobs of this study file or submission "
+                           "manifest (jobs.json), in place, with the layout its [analysis] report names; "
+                           "runs nothing (what a study's aggregation job calls)")
     r.add_argument("--out", type=Path, required=True, help="output directory (runs, figures, report.md)")
     add_workers(r, default="2", help="local runs at once (quick)")
     r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
@@ -41,11 +48,26 @@ def _count(flag: str, text: str) -> int:
 
 
 def _reproduce(args) -> int:
-    from ..reproduce import FULL, QUICK, reproduce
+    from ..reproduce import FULL, MEDIUM, PLANS, QUICK, describe_estimate, plan_estimate, plan_studies, reproduce
 
-    plan = FULL if args.full else QUICK
-    report = reproduce(args.out, plan=plan, workers=_count("workers", args.workers), run=not args.full,
-                       accuracy=not args.no_accuracy, progress=not args.no_progress)
+    workers = _count("workers", args.workers)
+    if args.study is not None:
+        from ..study import open_study
+
+        study = open_study(args.study)
+        if study.report is None:
+            raise InputError(f"--study: {args.study} names no report layout ([analysis] report = "
+                             f"one of {', '.join(PLANS)})")
+        report = reproduce(args.out, plan=PLANS[study.report], workers=workers, run=False,
+                           accuracy=not args.no_accuracy, progress=not args.no_progress, studies=[study])
+        print(f"wrote {report}")
+        return 0
+    plan = FULL if args.full else MEDIUM if args.medium else QUICK
+    studies = plan_studies(plan, args.out)
+    print(f"lmpgran reproduce --{plan.name}: {describe_estimate(plan_estimate(plan, studies, workers))}",
+          flush=True)
+    report = reproduce(args.out, plan=plan, workers=workers, run=not args.full,
+                       accuracy=not args.no_accuracy, progress=not args.no_progress, studies=studies)
     print(f"wrote {report}")
     return 0
 

@@ -19,6 +19,9 @@ def register(subparsers) -> None:
         if study:
             a.add_argument("file", type=Path, help="a study file (workflows/*.toml) or a submission's jobs.json")
             a.add_argument("--root", type=Path, help="where the study's jobs live (default: studies/<name>)")
+            a.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                           help="set a scene parameter on every job that has it (repeatable), "
+                                "e.g. --override strain=0.05; validated like the study file")
         a.set_defaults(func=func)
         return a
 
@@ -68,9 +71,9 @@ def register(subparsers) -> None:
 
 
 def _open(args):
-    from ..study import open_study
+    from ..study.points import open_study, parse_overrides
 
-    return open_study(args.file, args.root)
+    return open_study(args.file, args.root, parse_overrides(args.override))
 
 
 def _run(args) -> int:

@@ -8,12 +8,20 @@ A study file has these tables (every other key is an error naming the key and th
                 into sub-tables, e.g. ``"material.friction" = [0.1, 0.5]``)
     [[case]]    explicit jobs, each overriding [scene] (``label`` names it); the sweep, if any,
                 is applied to every case, and a case's own ``sweep`` table to it alone
-    [analysis]  steps = ["steady", ...]: what to compute per job once its run is complete
+    [analysis]  steps = ["steady", ...]: what to compute per job once its run is complete;
+                report = "quick" | "medium" | "full": the aggregation also builds the paper's
+                report with that plan's layout (``lmpgran reproduce --study``)
     [resources] ranks, time: per-job defaults for batch submission (``ntasks``: the
                 deprecated name of ``ranks``)
 
 A job's table may name a Table 1 ``preset`` (``preset_quick = true``: its scaled-down variant):
 the preset's parameters are the base that the job's other keys override.
+
+``overrides`` (``lmpgran study ... --override [LABEL:]KEY=VALUE``) set dotted scene keys on
+every job whose scene has that parameter (``LABEL:``: only the jobs of the case with that
+label), after its preset and its own keys: e.g. every run of a study cut to a tiny strain or
+time for an end-to-end test of its job chain. A key that no job's scene has is an error, and
+every overridden scene is validated like any other.
 
 Each job is one state point (a scheduler's job is a "batch job" in lmpgran). Its directory
 is ``<root>/jobs/<key>``, the scene's identity (lmpgran.identity), so a job is found again
@@ -21,9 +29,11 @@ however the study file is reorganised.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import re
+import tomllib
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,17 +43,20 @@ from .. import __version__
 from ..errors import InputError
 from ..identity import scene_key
 from ..rundir import RunDir, read_json, write_json
-from ..scenes import read_toml, scene_from_dict
+from ..scenes import SCENES, read_toml, scene_from_dict
 
 STUDY_KEYS = {
     "study": {"name", "description"},
     "scene": None,  # checked by the scene class
     "sweep": None,  # checked by the scene class, after expansion
     "case": None,  # each case: scene keys, plus label and sweep
-    "analysis": {"steps"},
+    "analysis": {"steps", "report"},
     "resources": {"ranks", "ntasks", "time"},
 }
 MANIFEST = "jobs.json"
+#: The report layouts a study can ask its aggregation for (lmpgran.reproduce plans).
+REPORTS = ("quick", "medium", "full")
+_OVERRIDE_KEY = re.compile(r"^(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,63}:)?[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 #: Analysis steps by name: "module:function", imported when used so that the analysis code
@@ -95,6 +108,7 @@ class Study:
     jobs: list[Job]
     description: str = ""
     resources: dict = field(default_factory=dict)
+    report: str | None = None
 
     def job(self, key_or_index: str | int) -> Job:
         if isinstance(key_or_index, int) or str(key_or_index).isdigit():
@@ -145,9 +159,10 @@ def _merged(base: dict, overrides: dict[str, Any]) -> dict:
     return out
 
 
-def _scene(data: dict, where: str):
+def _scene(data: dict, where: str, overrides: dict[str, Any] | None = None, used: set | None = None):
     """A job's scene. ``preset`` names a Table 1 preset (``preset_quick``: its scaled-down
-    variant) whose parameters every other key of the job overrides."""
+    variant) whose parameters every other key of the job overrides; ``overrides`` then set the
+    keys that this kind of scene has (their names are added to ``used``)."""
     data = dict(data)
     name, quick = data.pop("preset", None), data.pop("preset_quick", False)
     if name is not None:
@@ -156,7 +171,39 @@ def _scene(data: dict, where: str):
         if not isinstance(quick, bool):
             raise InputError(f"{where}: preset_quick must be true or false, got {quick!r}")
         data = _merged(preset(name, quick=quick).to_dict(), flatten(data))
+    if overrides:
+        cls = SCENES.get(data.get("kind", "plane-shear"))
+        names = {f.name for f in dataclasses.fields(cls)} if cls else set()
+        mine = {key: value for key, value in overrides.items()
+                if key.rpartition(":")[2].split(".")[0] in names}
+        data = _merged(data, {key.rpartition(":")[2]: value for key, value in mine.items()})
+        if used is not None:
+            used.update(mine)
     return scene_from_dict(data, where=where)
+
+
+def _overrides_for(overrides: dict[str, Any] | None, label: str | None) -> dict[str, Any]:
+    """The overrides of one case: the global ones, then those scoped to its label."""
+    overrides = overrides or {}
+    return {**{k: v for k, v in overrides.items() if ":" not in k},
+            **{k: v for k, v in overrides.items() if label is not None and k.startswith(f"{label}:")}}
+
+
+def parse_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``KEY=VALUE`` strings (VALUE a TOML value: 0.1, 150, "text", true) as a mapping."""
+    out = {}
+    for item in items or []:
+        key, sep, text = str(item).partition("=")
+        key = key.strip()
+        if not sep or not _OVERRIDE_KEY.match(key):
+            raise InputError(f"--override: {item!r} must be [LABEL:]KEY=VALUE with a dotted scene "
+                             "key (letters, digits, '_' and '.')")
+        try:
+            out[key] = tomllib.loads(f"value = {text.strip()}")["value"]
+        except tomllib.TOMLDecodeError:
+            raise InputError(f"--override {key}: {text.strip()!r} is not a number, true/false "
+                             "or a quoted string") from None
+    return out
 
 
 def _sweep(table: Any, where: str) -> dict[str, list]:
@@ -186,11 +233,12 @@ def _resources(table: dict, where: str) -> dict:
     return table
 
 
-def load_study(path: str | Path, root: str | Path | None = None) -> Study:
+def load_study(path: str | Path, root: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Study:
     """Read a study file and expand it into validated jobs.
 
     Every job's scene is built here, so a study with bad scenes fails before anything runs or
     is submitted, with one line per bad job. ``root`` defaults to ``studies/<name>``.
+    ``overrides`` set scene keys on every job that has them (see the module docstring).
     """
     path = Path(path)
     data = read_toml(path, "study file")
@@ -210,6 +258,9 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
         raise InputError(f"{path} [analysis] steps: unknown step {unknown[0]!r}; "
                          f"available: {', '.join(ANALYSIS_STEPS)}")
     resources = _resources(data.get("resources", {}), f"{path} [resources]")
+    report = data.get("analysis", {}).get("report")
+    if report is not None and report not in REPORTS:
+        raise InputError(f"{path} [analysis] report: {report!r} is not one of {', '.join(REPORTS)}")
 
     base = _table(data.get("scene", {}), f"{path} [scene]")
     sweep = _sweep(data.get("sweep", {}), f"{path} [sweep]")
@@ -218,7 +269,7 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
         raise InputError(f"{path} [[case]]: expected an array of tables")
 
     root = Path(root) if root is not None else Path("studies") / name
-    jobs, errors, seen = [], [], {}
+    jobs, errors, seen, used = [], [], {}, set()
     for c, case in enumerate(cases):
         case = dict(case)
         case_label = case.pop("label", None)
@@ -230,7 +281,8 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
             where = f"{path} [[case]] {c + 1}" if "case" in data else f"{path} [scene]"
             try:
                 scene = _scene(_merged(base, {**flatten(case), **point}),
-                               where=f"{where}{f' ({_label(point)})' if point else ''}")
+                               where=f"{where}{f' ({_label(point)})' if point else ''}",
+                               overrides=_overrides_for(overrides, case_label), used=used)
             except InputError as exc:
                 errors.append(f"  job {len(jobs) + len(errors)} ({label}): {exc}")
                 continue
@@ -242,14 +294,18 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
     if errors:
         raise InputError(f"{path}: {len(errors)} invalid job(s), nothing was run or submitted:\n"
                          + "\n".join(errors))
+    unused = sorted(set(overrides or {}) - used)
+    if unused:
+        raise InputError(f"--override {unused[0]}: no job of {path} has this scene parameter"
+                         + (" (or no case has that label)" if ":" in unused[0] else ""))
     return Study(name=name, source=path, root=root, jobs=jobs, description=meta.get("description", ""),
-                 resources=resources)
+                 resources=resources, report=report)
 
 
 def write_manifest(study: Study, path: Path) -> Path:
     """Freeze the expanded study as JSON, for batch jobs that must not depend on later edits."""
     data = {"study": study.name, "description": study.description, "source": str(study.source),
-            "root": str(study.root.resolve()), "resources": study.resources,
+            "root": str(study.root.resolve()), "resources": study.resources, "report": study.report,
             "lmpgran_version": __version__, "jobs": [job.to_dict() for job in study.jobs]}
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, data)
@@ -269,14 +325,17 @@ def load_manifest(path: str | Path) -> Study:
             raise InputError(f"manifest: {path} job {entry['label']!r} hashes to {job.key}, not "
                              f"{entry['key']}; it was written by another lmpgran version")
     return Study(name=data["study"], source=path, root=root, jobs=jobs,
-                 description=data.get("description", ""), resources=data.get("resources", {}))
+                 description=data.get("description", ""), resources=data.get("resources", {}),
+                 report=data.get("report"))
 
 
-def open_study(path: str | Path, root: str | Path | None = None) -> Study:
+def open_study(path: str | Path, root: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Study:
     """A study from its TOML file, or from a manifest (``jobs.json``) written at submission."""
     path = Path(path)
     if path.suffix == ".json":
         if root is not None:
             raise InputError("--root: a manifest already names its root")
+        if overrides:
+            raise InputError("--override: a manifest's scenes are frozen; override when submitting")
         return load_manifest(path)
-    return load_study(path, root)
+    return load_study(path, root, overrides)

@@ -202,6 +202,8 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
         modules=[_word("module", m) for m in options.modules],
         lmpgran=shlex.join([_word("python", options.python), "-m", "lmpgran.cli"]),
         runner=runner,
+        # The aggregation of a study that names a report layout also builds the paper's report.
+        report=str(root / "report") if study.report else None,
     )
     suffix = sched["suffix"]
     scripts = {}
