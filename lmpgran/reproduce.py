@@ -231,6 +231,14 @@ def scene_needs() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _where(root: Path, out: Path) -> str:
+    """Where a study's jobs are, as the report says it: relative to the report, never absolute."""
+    try:
+        return f"jobs in `{Path(root).resolve().relative_to(Path(out).resolve())}/jobs`"
+    except ValueError:
+        return "jobs in the study's own root"
+
+
 def case_of(job) -> str:
     """The case a study job belongs to: its label up to the first comma (the sweep values)."""
     return job.label.split(",")[0]
@@ -276,8 +284,9 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     shear_dirs = [j.directory for j in plane if case_of(j) == plan.cluster_case]
     wall_dirs = [(j.label, j.directory) for j in jobs_done if j.scene.kind != "plane-shear"]
     lines = [f"# lmpgran reproduction of Kharel & Rognon ({plan.name})", "",
-             f"lmpgran {__version__}. Every number below was measured from the runs in this directory.", "",
-             f"Printed before the runs: {describe_estimate(cost)}."]
+             f"lmpgran {__version__}. Every number below was measured from the runs of "
+             + ", ".join(f"study {s.name} ({_where(s.root, out)})" for s in studies) + ".", "",
+             f"When this report was started, the {describe_estimate(cost)}."]
 
     # Fig. 1(c-d): stress and velocity-gradient strips at I = 0.01.
     lines += section_fig1(fig1, figures)
@@ -328,7 +337,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     wall = sum(r["wall_seconds"] for r in records)
     core_hours = sum(r["wall_seconds"] * r.get("ranks", 1) for r in records) / 3600
     atom_steps = sum(r["atom_steps_per_second"] * r["wall_seconds"] for r in records)
-    lines += ["", f"Cost: the {len(records)} runs in this directory took {wall / 60:.1f} min of wall time "
+    lines += ["", f"Cost: the {len(records)} runs behind this report took {wall / 60:.1f} min of wall time "
                   f"({core_hours:.2f} core-hours, {atom_steps:.3g} atom-steps) against "
                   f"the estimate of {cost['core_hours']:.2f} core-hours for the whole study; this report "
                   f"took {time.perf_counter() - started:.0f} s to build, reusing the runs already finished here."]

@@ -19,6 +19,13 @@ import pytest
 
 TINY = Path(__file__).resolve().parent / "data" / "tiny_study.toml"
 WAIT_SECONDS = 150
+#: The full study (workflows/full.toml: 8 plane shears of 10k grains to a strain of 51, the
+#: Fig. 1 run, all 8 Table 1 rows for a time of 5000) with every run cut to 60 grains or
+#: H = 10d and a strain of 0.05 or a time of 6, so its whole chain runs in about a minute.
+FULL_TINY = ["grains=60", "strain=0.05", "transient_strain=0.02", "dump_strain=0.005", "thermo_strain=0.002",
+             "checkpoint_strain=0.025", "fig1:profile_strain=0.01", "fig1:dump_strain=0.01",
+             "height=10.0", "time=6.0", "thermo_time=0.25", "profile_time=0.5", "checkpoint_time=3.0"]
+FULL_WAIT_SECONDS = 600
 
 
 def _why_not_slurm() -> str | None:
@@ -48,16 +55,17 @@ def lmpgran(*args: str, check: bool = True) -> str:
     return done.stdout
 
 
-def submit(root: Path, *extra: str) -> dict:
-    out = lmpgran("study", "submit", str(TINY), "--root", str(root), *extra)
+def submit(root: Path, *extra: str, study: Path = TINY) -> dict:
+    out = lmpgran("study", "submit", str(study), "--root", str(root), *extra)
     assert "queued" in out
     record = sorted(root.glob("submissions/*/submission.json"))[-1]
     return json.loads(record.read_text())
 
 
-def wait_for(job_id: str, finished=("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL")) -> str:
-    """Poll until a job ends; returns its state. Fails (never hangs) after WAIT_SECONDS."""
-    deadline = time.monotonic() + WAIT_SECONDS
+def wait_for(job_id: str, finished=("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL"),
+             seconds: float = WAIT_SECONDS) -> str:
+    """Poll until a job ends; returns its state. Fails (never hangs) after ``seconds``."""
+    deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         text = subprocess.run(["scontrol", "show", "job", "-o", job_id], capture_output=True, text=True).stdout
         states = set(re.findall(r"JobState=(\S+)", text))
@@ -65,7 +73,7 @@ def wait_for(job_id: str, finished=("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT
             return ",".join(sorted(states))
         time.sleep(1)
     subprocess.run(["scancel", job_id])
-    pytest.fail(f"Slurm job {job_id} did not finish within {WAIT_SECONDS} s")
+    pytest.fail(f"Slurm job {job_id} did not finish within {seconds} s")
 
 
 def test_array_analysis_and_aggregation(tmp_path):
@@ -122,3 +130,39 @@ def test_failed_array_cancels_the_analysis_and_shows_in_status(tmp_path):
     assert "DependencyNeverSatisfied" in status
     assert "==> task.log <==" in status and "exited with status 1" in status
     assert not (root / "results").exists()
+
+
+def test_full_study_chain_builds_the_report(tmp_path):
+    """The paper's full study, every run cut tiny: its array, analysis and aggregation on Slurm,
+    and the report that the aggregation job builds from the finished jobs."""
+    from lmpgran.reproduce import workflow
+
+    root = tmp_path / "full"
+    overrides = [arg for item in FULL_TINY for arg in ("--override", item)]
+    started = time.monotonic()
+    record = submit(root, "--ranks", "1", *overrides, study=workflow("full.toml"))
+    assert record["tasks"] == record["jobs"] == 17
+    assert wait_for(record["aggregation"], seconds=FULL_WAIT_SECONDS) == "COMPLETED"
+    assert wait_for(record["simulations"]) == "COMPLETED"
+    assert wait_for(record["analysis"]) == "COMPLETED"
+    print(f"full study chain on Slurm: {time.monotonic() - started:.0f} s")
+
+    report = (root / "report" / "report.md").read_text()
+    for heading in ("## Fig. 1(c–d)", "## Fig. 2", "## Local rheology in three forms", "(Fig. 4)",
+                    "## Cluster-size statistics", "## Figs. 6–8", "## ⟨ξ⟩/⟨ℓ⟩ per wall run", "## Verdicts"):
+        assert heading in report
+    figures = {p.name for p in (root / "report" / "figures").iterdir()}
+    rows = ("psg-60-a", "psg-60-b", "psg-30-a", "psg-30-b", "pf-80-a", "pf-80-b", "pf-40-a", "pf-40-b")
+    assert {f"fig67_{row}.png" for row in rows} <= figures
+    assert {"fig1cd_profiles.png", "fig4a_cluster_pdf.png", "fig4b_mean_length.png",
+            "fig8_mean_lengths.png"} <= figures
+    # Every linked figure exists, and the report names no absolute path.
+    for link in re.findall(r"\]\((figures/[^)]+)\)", report):
+        assert (root / "report" / link).is_file(), link
+    assert str(tmp_path) not in report
+    # The report reads the 17 finished jobs of the submission's manifest.
+    assert "the 17 runs behind this report" in report
+    logs = Path(record["submission"]) / "logs"
+    assert any("wrote" in p.read_text() for p in logs.glob("aggregation-*.out"))
+    table = pd.read_csv(root / "results" / "plane-shear.csv")
+    assert table["done"].all() and len(table) == 9
