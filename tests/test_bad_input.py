@@ -70,6 +70,12 @@ CASES = [
      ["study", "estimate", "in/st.toml"], "[sweep] inertial_number"),
     ("study-run-not-local", {"st.toml": STUDY}, ["study", "run", "in/st.toml", "--root", "out/st"], "--local"),
     ("study-cores", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--cores", "0"], "--cores"),
+    ("study-override-unknown", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--override", "colour=1"],
+     "--override colour"),
+    ("study-override-not-a-value", {"st.toml": STUDY},
+     ["study", "estimate", "in/st.toml", "--override", "strain=$(reboot)"], "--override strain"),
+    ("reproduce-study-no-report", {"st.toml": STUDY}, ["reproduce", "--study", "in/st.toml", "--out", "out/r"],
+     "names no report layout"),
     # dumps
     ("analyze-missing-dump", {}, ["analyze", "in/none.lammpstrj", "--out", "out/a"], "none.lammpstrj"),
     ("analyze-what", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "in/d.lammpstrj", "--what", "stress", "--out", "out/a"],
