@@ -750,13 +750,15 @@ def ranking_claims(comparisons) -> list[Claim]:
 
 def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons) -> list[Claim]:
     """Every claim of the verdicts table, from the measured tables and fits."""
-    from .continuum.rheology import fit_rheology
+    from .continuum.rheology import fit_rheology, select_rheology
 
     claims = []
     low, high = float(rheology["I"].min()), float(rheology["I"].max())
     try:
         line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=(5e-4, 0.1))
-        note = f"a line over the paper's range 5e-4 ≤ I ≤ 0.1; runs span {low:.2g}–{high:.2g} ({line.n} runs)"
+        best, _ = select_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], I_range=(5e-4, 0.1))
+        note = (f"a line over the paper's range 5e-4 ≤ I ≤ 0.1; runs span {low:.2g}–{high:.2g} ({line.n} runs); "
+                f"the forms' AIC chooses: {best}")
         claims += [Claim("μ0", line.mu0, line.mu0_err, PAPER["mu0"], note=note),
                    Claim("b", line.b, line.b_err, PAPER["b"], note=note)]
     except InputError as exc:
