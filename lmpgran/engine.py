@@ -37,6 +37,7 @@ from pathlib import Path
 from . import health
 from .decks import render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
+from .insitu import InSitu, truncate_insitu
 from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
 from .outputs import RunResult, finish, result_of
 from .profiles import truncate_strips
@@ -141,6 +142,7 @@ def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
         truncate_strips(rundir.strips, step)
         truncate_dump(rundir.dump, step)
         truncate_dump(rundir.contacts, step)  # dump local frames start the same way
+        truncate_insitu(rundir, step)
     return found
 
 
@@ -281,7 +283,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
         lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
         _run_chunks(lmp, scene, deck.steps, checkpoints, rank0=rank0, progress=progress,
-                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart)
+                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart,
+                    insitu=InSitu(scene, rundir, rank0))
     except tuple(_OUTCOMES.values()) as exc:
         if outcome is not None and rank0:
             write_json(outcome, {"type": type(exc).__name__, "message": str(exc)})
@@ -292,7 +295,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
 
 
 def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, rank0: bool,
-                progress: bool, checkpoint_seconds: float, resumed_from: str | None) -> None:
+                progress: bool, checkpoint_seconds: float, resumed_from: str | None, insitu: InSitu) -> None:
     start = step = int(lmp.extract_global("ntimestep"))
     natoms = lmp.get_natoms()
     unit = scene.output_every  # every chunk ends on a multiple, so it may become a checkpoint
@@ -308,7 +311,8 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             closing.callback(bar.close)
         while step < total:
             next_checkpoint = (step // scene.checkpoint_every + 1) * scene.checkpoint_every
-            target = min(total, step + chunk_units * unit, next_checkpoint)
+            # In-situ samples may end a chunk between two multiples of the unit.
+            target = min(total, (step // unit + chunk_units) * unit, next_checkpoint, insitu.next_step(step))
             chunk_started = time.perf_counter()
             # start/stop span the whole of this execution, as one `run total upto` would.
             _command(lmp, f"run {target} upto start {start} stop {total} pre {pre} post no",
@@ -317,6 +321,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             chunk_seconds = time.perf_counter() - chunk_started
             chunk_steps, step = target - step, int(lmp.extract_global("ntimestep"))
             _quick_check(lmp, scene, natoms)
+            insitu.sample(lmp, step)
             now = time.perf_counter()
             # A chunk short enough that a signal or a wall-time checkpoint never waits long.
             fits = int(MAX_CHUNK_SECONDS * chunk_steps / max(chunk_seconds, 1e-9) / unit)
@@ -327,7 +332,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             ])
             chunk_units = -neg_units
             periodic = step % scene.checkpoint_every == 0
-            checkpoint = step < total and (periodic or timed or stopping)
+            checkpoint = step < total and step % unit == 0 and (periodic or timed or stopping)
             if checkpoint or health_due or step >= total:
                 check_started = time.perf_counter()
                 measured = health.check(lmp, natoms=natoms, youngs_modulus=scene.material.youngs_modulus,
@@ -343,15 +348,17 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                 if not periodic:  # noinit: between chunks the system is set up; leave it as it is
                     _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
                 checkpoints.commit(step)
+                insitu.flush(step)
                 last_checkpoint = time.perf_counter()
             if bar is not None:
                 bar.update(scene.progress_per_step * step - bar.n)
-            if stopping and step < total:
+            if stopping and checkpoint:
                 raise RunStopped(
                     f"{STOP_SIGNAL.name} received: stopped at {recipe_for(scene).progress_name} "
                     f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
                     f"{checkpoints.latest}; continue with: lmpgran run --resume {checkpoints.workdir}")
     wall = time.perf_counter() - started
+    insitu.flush(step)
     checkpoints.clear_pending()
     if rank0:
         RunDir(checkpoints.workdir).write_execution({
@@ -363,6 +370,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             "resumed_from": resumed_from,
             # The full health checks: how many, their cost, and the last one's measurements.
             "health": {"checks": checks, "seconds": health_seconds, "last": measured},
+            "insitu": insitu.record(),
         })
 
 

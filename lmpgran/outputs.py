@@ -77,6 +77,7 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         "steps_run": executed["steps_run"],
         "resumed_from": executed["resumed_from"],
         "health": executed.get("health"),
+        "insitu": executed.get("insitu"),
         "atom_steps_per_second": executed["atoms"] * executed["steps_run"] / max(executed["wall_seconds"], 1e-9),
         "steady": {k: {"mean": v.mean, "error": v.error} for k, v in steady.items()},
         **reported,

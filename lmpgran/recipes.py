@@ -41,6 +41,7 @@ class PlaneShearRecipe:
             "profile_every": scene.profile_every,
             "checkpoint_every": scene.checkpoint_every,
             "contact_every": scene.contact_every,
+            "analysis_every": scene.analysis_every,
         }
 
     def write_start(self, scene, path: Path, *, cache: Path | None = None) -> str:

@@ -12,6 +12,8 @@ A run directory holds everything about one run::
     profiles.parquet  their average over the steady window
     dump.lammpstrj    snapshots, when the scene asks for them
     contacts.lammpstrj   the contact network (dump local), when a plane shear asks for it
+    insitu/<table>.<step>.parquet   in-situ analysis (lmpgran.insitu), when a plane shear
+                      asks for it: each part holds a table's rows up to the step in its name
     checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
                       pending name, checked healthy, then renamed over the older one)
     log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
@@ -45,6 +47,11 @@ PROFILES_FILE = "profiles.parquet"
 DUMP_FILE = "dump.lammpstrj"
 #: The contact network (``dump local``), when a plane shear asks for it.
 CONTACT_DUMP = "contacts.lammpstrj"
+#: In-situ analysis (lmpgran.insitu): a directory of Parquet parts, one per table and flush,
+#: named by the last step they hold (zero-padded, so that names sort by step).
+INSITU_DIR = "insitu"
+INSITU_TABLES = ("samples", "clusters", "strips", "grains")
+INSITU_PART = "{table}.{step:012d}.parquet"
 #: The two checkpoint files a run alternates between.
 CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 #: A checkpoint being written, before its health check (``*`` is its step).
@@ -151,6 +158,23 @@ class RunDir:
     task_file = property(lambda self: self.path / TASK_STATE)
     task_log = property(lambda self: self.path / TASK_LOG)
     analysis_dir = property(lambda self: self.path / ANALYSIS_DIR)
+
+    insitu_dir = property(lambda self: self.path / INSITU_DIR)
+
+    def insitu_part(self, table: str, step: int) -> Path:
+        """The in-situ part of ``table`` holding its rows up to ``step``."""
+        if table not in INSITU_TABLES:
+            raise InputError(f"table: {table!r} is not an in-situ table; allowed: {', '.join(INSITU_TABLES)}")
+        return self.insitu_dir / INSITU_PART.format(table=table, step=int(step))
+
+    def insitu_parts(self, table: str) -> list[tuple[int, Path]]:
+        """(last step, path) of every in-situ part of ``table``, in step order."""
+        found = []
+        for path in self.insitu_dir.glob(INSITU_PART.replace("{step:012d}", "*").format(table=table)):
+            step = path.name[len(table) + 1:].split(".")[0]
+            if step.isdigit():
+                found.append((int(step), path))
+        return sorted(found)
 
     def checkpoints(self) -> list[Path]:
         """The checkpoint files that exist (none of them checked)."""

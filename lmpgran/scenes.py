@@ -111,8 +111,9 @@ def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
         del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
-    if out.get("contact_strain", 0) is None:
-        del out["contact_strain"]  # likewise: scenes without a contact dump keep their hashes
+    for name in ("contact_strain", "analysis_strain", "analysis_grains"):
+        if out.get(name, 0) is None:
+            del out[name]  # likewise: scenes without these outputs keep their hashes
     out["kind"] = scene.kind
     return out
 
@@ -211,6 +212,10 @@ class PlaneShear:
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     ``contact_strain`` is the interval between dumps of the contact network (every contact's
     grain ids, branch vector and forces, ``dump local``; None: no contact dump).
+    ``analysis_strain`` is the interval of in-situ analysis (lmpgran.insitu: velocity gradient,
+    jammed clusters and strip profiles computed by the in-process runner from LAMMPS's arrays,
+    no dump; None: none); ``analysis_grains`` which of those samples also keep the per-grain
+    F: every k-th sample (an integer k) or the samples at the listed steps (None: none).
     """
 
     grains: int = 10_000
@@ -227,6 +232,8 @@ class PlaneShear:
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
     contact_strain: float | None = field(default=None, kw_only=True)
+    analysis_strain: float | None = field(default=None, kw_only=True)
+    analysis_grains: int | tuple[int, ...] | None = field(default=None, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
@@ -250,9 +257,10 @@ class PlaneShear:
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")
-        for name in ("dump_strain", "profile_strain", "contact_strain"):
+        for name in ("dump_strain", "profile_strain", "contact_strain", "analysis_strain"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
+        self._check_analysis_grains()
         _positive("checkpoint_strain", self.checkpoint_strain)
         _check_run_settings(self)
         if self.timestep * self.shear_rate_value > 1e-3:
@@ -261,6 +269,27 @@ class PlaneShear:
                 f"1e-3 per step at E={self.material.youngs_modulus:g}; lower I or E"
             )
         _check_step_limit(self, "strain", self.strain)
+
+    def _check_analysis_grains(self) -> None:
+        grains = self.analysis_grains
+        if grains is None:
+            return
+        if self.analysis_strain is None:
+            raise InputError(f"analysis_grains: needs analysis_strain (in-situ analysis), got {grains!r}")
+        if isinstance(grains, (list, tuple)):
+            steps = tuple(_integer("analysis_grains", step, 0) for step in grains)
+            if not steps:
+                raise InputError("analysis_grains: give an integer k >= 1 or a list of steps, got []")
+            object.__setattr__(self, "analysis_grains", tuple(sorted(set(steps))))
+        else:
+            _integer("analysis_grains", grains, 1)
+
+    def keeps_grains(self, step: int) -> bool:
+        """Whether the in-situ sample at ``step`` keeps the per-grain F."""
+        grains = self.analysis_grains
+        if grains is None:
+            return False
+        return step in grains if isinstance(grains, tuple) else (step // self.analysis_every) % grains == 0
 
     # Derived quantities, in dimensionless units.
     @property
@@ -309,6 +338,11 @@ class PlaneShear:
     @property
     def contact_every(self) -> int | None:
         return None if self.contact_strain is None else self.steps_for(self.contact_strain)
+
+    @property
+    def analysis_every(self) -> int | None:
+        """Steps between in-situ analyses: the same steps as a dump of the same strain."""
+        return None if self.analysis_strain is None else self.steps_for(self.analysis_strain)
 
     @property
     def profile_every(self) -> int | None:

@@ -115,8 +115,11 @@ class JammedClusters(TriangulatedAnalysis):
         self.results.jammed_fraction = np.empty(self.n_frames)
         self.results.mean_relative_speed = np.empty(self.n_frames)
 
-    def _single_frame(self):
-        found = jammed_clusters(self._triangulation())
+    @staticmethod
+    def frame_values(triangulation, frame) -> FrameClusters:
+        return jammed_clusters(triangulation)
+
+    def _store(self, found: FrameClusters):
         self.results.sizes.append(found.sizes)
         self.results.triangles.append(found.triangles)
         self.results.dv_max.append(found.dv_max.astype(np.float32))
@@ -126,8 +129,12 @@ class JammedClusters(TriangulatedAnalysis):
         self.results.mean_relative_speed[self._frame_index] = found.mean_relative_speed
 
     def _conclude(self):
-        self.results.diameter = self.diameter
-        self.results.lengths = [self.diameter * np.sqrt(s) for s in self.results.sizes]
+        self.results.update(cluster_results(self.results.sizes, self.diameter))
+
+
+def cluster_results(sizes, diameter: float) -> dict:
+    """The results of :class:`JammedClusters` derived from the per-frame cluster sizes."""
+    return {"sizes": sizes, "diameter": diameter, "lengths": [diameter * np.sqrt(s) for s in sizes]}
 
 
 def mean_diameter(atomgroup) -> float:

@@ -19,8 +19,15 @@ from .neighbours import TriangulatedAnalysis, Triangulation
 def velocity_gradient(triangulation: Triangulation) -> np.ndarray:
     """(n, 2, 2) gradient F of every grain of one triangulated frame.
 
-    A grain whose neighbours are all collinear has no defined gradient: NaN.
+    A grain whose neighbours are all collinear has no defined gradient: NaN. It is computed
+    once per triangulation and shared by the analyses of that frame (do not modify it).
     """
+    if "F" not in triangulation.shared:
+        triangulation.shared["F"] = _velocity_gradient(triangulation)
+    return triangulation.shared["F"]
+
+
+def _velocity_gradient(triangulation: Triangulation) -> np.ndarray:
     n = triangulation.n
     l, v = triangulation.edge_vectors()
     # Both ends of an edge get the same l⊗l and l⊗v: (−l)⊗(−l) = l⊗l.
@@ -50,6 +57,11 @@ def vorticity(F: np.ndarray) -> np.ndarray:
     return 0.5 * (F[..., 0, 1] - F[..., 1, 0])
 
 
+def mean_gradient(F: np.ndarray) -> np.ndarray:
+    """F averaged over the grains of each frame (grains without a gradient left out)."""
+    return np.nanmean(F, axis=-3)
+
+
 def strain_rate(F: np.ndarray) -> np.ndarray:
     """Symmetric part ½(F + Fᵀ)."""
     return 0.5 * (F + np.swapaxes(F, -1, -2))
@@ -74,6 +86,8 @@ class VelocityGradient(TriangulatedAnalysis):
         ½(F_xy − F_yx).
     strain_rate : (n_frames, n_atoms, 2, 2)
         ½(F + Fᵀ).
+    mean_F : (n_frames, 2, 2)
+        F averaged over the grains of each frame.
     ids : (n_atoms,)
         Atom ids.
 
@@ -87,10 +101,18 @@ class VelocityGradient(TriangulatedAnalysis):
         super()._prepare()
         self.results.F = np.empty((self.n_frames, self._ag.n_atoms, 2, 2))
 
-    def _single_frame(self):
-        self.results.F[self._frame_index] = velocity_gradient(self._triangulation())
+    @staticmethod
+    def frame_values(triangulation, frame) -> dict:
+        return {"F": velocity_gradient(triangulation)}
+
+    def _store(self, values):
+        self.results.F[self._frame_index] = values["F"]
 
     def _conclude(self):
-        self.results.vorticity = vorticity(self.results.F)
-        self.results.strain_rate = strain_rate(self.results.F)
-        self.results.ids = self._ag.ids
+        self.results.update(gradient_results(self.results.F, self._ag.ids))
+
+
+def gradient_results(F: np.ndarray, ids: np.ndarray) -> dict:
+    """The results of :class:`VelocityGradient` derived from its per-grain F."""
+    return {"F": F, "vorticity": vorticity(F), "strain_rate": strain_rate(F), "mean_F": mean_gradient(F),
+            "ids": ids}

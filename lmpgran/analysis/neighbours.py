@@ -14,6 +14,8 @@ triangle is kept once: in the copy where its vertex of lowest grain index sits i
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.mdamath import triclinic_vectors
@@ -83,6 +85,8 @@ class Triangulation:
         self.padding = padding
         self.edges = self._canonical_edges()
         self.triangles = self._canonical_triangles()
+        #: Per-frame results that several analyses of this frame use (the velocity gradient).
+        self.shared: dict = {}
 
     def _wrap(self, r, v):
         # Wrapping across y moves a grain by -b and, under Lees-Edwards, its velocity by -γ̇·Ly.
@@ -202,7 +206,19 @@ def _circumcircles(a, b, c):
 
 
 # --------------------------------------------------------------------------------------------
-# From an MDAnalysis frame
+# One frame, from an MDAnalysis Universe or from LAMMPS's arrays
+
+
+class Frame(NamedTuple):
+    """One snapshot of the grains, as every triangulated analysis reads it: from a dump frame
+    (:func:`frame_of`) or from a running LAMMPS (:mod:`lmpgran.insitu`)."""
+
+    positions: np.ndarray  # (n, 2) float64, box frame, origin at the box corner
+    velocities: np.ndarray  # (n, 2) float64
+    radius: np.ndarray | None  # (n,) float64, None when unknown
+    box: np.ndarray  # (3, 3) rows a, b, c
+    periodic: tuple  # (x, y) periodic
+    step: int | None = None
 
 
 def resolve_shear_rate(universe, shear_rate):
@@ -212,14 +228,15 @@ def resolve_shear_rate(universe, shear_rate):
     return getattr(universe.trajectory, "shear_rate", None)
 
 
-def frame_data(atomgroup):
-    """Float64 positions, velocities, box rows and periodicity of the current frame."""
+def frame_of(atomgroup) -> Frame:
+    """The current frame of ``atomgroup``, in float64."""
     ts = atomgroup.universe.trajectory.ts
     if POSITIONS in ts.data:
         r = ts.data[POSITIONS][atomgroup.ix, :2]
         v = ts.data[VELOCITIES][atomgroup.ix, :2]
         box = ts.data["box"]
         periodic = tuple(flag == "pp" for flag in ts.data["boundary"][:2])
+        radius = ts.data["radius"][atomgroup.ix]
     else:  # any other MDAnalysis reader: float32 arrays, fully periodic box
         if not ts.has_velocities:
             raise InputError("atomgroup: the trajectory has no velocities (dump vx vy vz)")
@@ -227,7 +244,8 @@ def frame_data(atomgroup):
         v = atomgroup.velocities[:, :2].astype(np.float64)
         box = triclinic_vectors(ts.dimensions).astype(np.float64)
         periodic = (True, True)
-    return r, v, box, periodic
+        radius = atomgroup.radii.astype(np.float64) if hasattr(atomgroup, "radii") else None
+    return Frame(r, v, radius, box, periodic, ts.data.get("step"))
 
 
 def check_shear_rate(box, periodic, shear_rate, step=None):
@@ -249,6 +267,12 @@ def check_trajectory_shear_rate(trajectory, shear_rate):
     tilted = np.flatnonzero(boxes[:, 1, 0] != 0)
     if len(tilted) and trajectory.boundary[1] == "pp":
         check_shear_rate(boxes[tilted[0]], (True, True), None, step=int(trajectory.steps[tilted[0]]))
+
+
+def triangulate_frame(frame: Frame, shear_rate) -> Triangulation:
+    """The periodic triangulation of one frame."""
+    check_shear_rate(frame.box, frame.periodic, shear_rate, frame.step)
+    return Triangulation(frame.positions, frame.velocities, frame.box, frame.periodic, shear_rate or 0.0)
 
 
 class _LastTriangulation:
@@ -273,9 +297,7 @@ def triangulate(atomgroup, shear_rate) -> Triangulation:
            -1.0 if shear_rate is None else float(shear_rate))
     if _LastTriangulation.matches(key):
         return _LastTriangulation.value
-    r, v, box, periodic = frame_data(atomgroup)
-    check_shear_rate(box, periodic, shear_rate, ts.data.get("step"))
-    _LastTriangulation.value = Triangulation(r, v, box, periodic, shear_rate or 0.0)
+    _LastTriangulation.value = triangulate_frame(frame_of(atomgroup), shear_rate)
     _LastTriangulation.key = key
     return _LastTriangulation.value
 
@@ -298,8 +320,9 @@ class TriangulatedAnalysis(AnalysisBase):
 
     It holds the grains and the Lees-Edwards shear rate, declares the parallel backends (each
     frame is independent), and checks the rate before the first frame is read. Subclasses
-    call ``super()._prepare()`` and get the current frame's triangulation from
-    ``self._triangulation()``.
+    call ``super()._prepare()``; each computes one frame with its ``frame_values(triangulation,
+    frame)``, a pure function of the frame's arrays that :mod:`lmpgran.insitu` calls on a
+    running LAMMPS, and stores it with ``_store(values)``.
     """
 
     _analysis_algorithm_is_parallelizable = True
@@ -316,5 +339,5 @@ class TriangulatedAnalysis(AnalysisBase):
     def _prepare(self):
         check_trajectory_shear_rate(self._trajectory, self.shear_rate)
 
-    def _triangulation(self) -> Triangulation:
-        return triangulate(self._ag, self.shear_rate)
+    def _single_frame(self):
+        self._store(self.frame_values(triangulate(self._ag, self.shear_rate), frame_of(self._ag)))

@@ -42,6 +42,51 @@ def strip_areas(y, radius, height, strips, periodic):
     return areas, np.clip(k, 0, strips - 1), np.zeros_like(k)
 
 
+#: The per-frame quantities of a strip profile.
+STRIP_QUANTITIES = ("phi", "vx", "F_xy", "F_yx")
+
+
+def strip_frame(tri, radius, strips: int) -> dict:
+    """phi, v_x, F_xy and F_yx in ``strips`` equal strips of one triangulated frame."""
+    F = velocity_gradient(tri)
+    n = tri.n
+    y, vx = tri.points[:n, 1], tri.velocities[:n, 0]
+    height = tri.ly
+    areas, index, image = strip_areas(y, radius, height, strips, periodic=tri.periodic[1])
+    flat = index.ravel()
+
+    def weighted(values):
+        values = np.broadcast_to(values[:, None] if values.ndim == 1 else values, areas.shape)
+        return np.bincount(flat, weights=(areas * values).ravel(), minlength=strips)
+
+    area = np.bincount(flat, weights=areas.ravel(), minlength=strips)
+    fxy, fyx = np.nan_to_num(F[:, 0, 1]), np.nan_to_num(F[:, 1, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {
+            "phi": area / (height / strips * tri.lx),
+            # The image one period down moves at -rate * L_y relative to its grain (Lees-Edwards).
+            "vx": weighted(vx[:, None] - image * tri.shear_rate * tri.ly) / area,
+            "F_xy": weighted(fxy) / area,
+            "F_yx": weighted(fyx) / area,
+        }
+
+
+def profile_results(per_frame: dict, heights: np.ndarray) -> dict:
+    """The results of :class:`StripProfiles` from its (n_frames, n_strips) arrays and heights."""
+    strips = per_frame["phi"].shape[1]
+    mean = {q: np.nanmean(a, axis=0) for q, a in per_frame.items()}
+    height = float(np.mean(heights))
+    profile = pd.DataFrame({
+        "y": (np.arange(strips) + 0.5) * height / strips,
+        "phi": mean["phi"],
+        "vx": mean["vx"],
+        "shear_rate": mean["F_xy"],
+        "F_yx": mean["F_yx"],
+        "vorticity": 0.5 * (mean["F_xy"] - mean["F_yx"]),
+    })
+    return {"per_frame": per_frame, "heights": heights, "profile": profile}
+
+
 class StripProfiles(TriangulatedAnalysis):
     """Strip profiles of phi, v_x, the shear rate F_xy, F_yx and the vorticity across y.
 
@@ -53,27 +98,30 @@ class StripProfiles(TriangulatedAnalysis):
         Target strip width in d (0.5 in the paper); the strips slice the layer height equally.
     shear_rate : float, optional
         Lees-Edwards shear rate (needed for a tilted periodic box); defaults to the reader's.
+    strips : int, optional
+        The number of strips, instead of the first frame's height over ``width`` (in-situ
+        analysis uses the scene's, so that every execution of a run slices alike).
 
     Results
     -------
     per_frame : dict of (n_frames, n_strips) arrays: phi, vx, F_xy, F_yx
+    heights : (n_frames,) layer height of each frame
     profile : pandas.DataFrame with columns y, phi, vx, shear_rate, F_yx, vorticity: the
         frame average (shear_rate is F_xy, as in Fig. 1d of the paper).
     """
 
-    def __init__(self, atomgroup, width=0.5, shear_rate=None, **kwargs):
+    def __init__(self, atomgroup, width=0.5, shear_rate=None, strips=None, **kwargs):
         if not np.isfinite(width) or width < 0.4:
             raise InputError(f"width: strips must be at least 0.4 d wide, got {width!r}")
+        if strips is not None and (isinstance(strips, bool) or not isinstance(strips, (int, np.integer))
+                                   or strips < 1):
+            raise InputError(f"strips: must be an integer >= 1, got {strips!r}")
         super().__init__(atomgroup, shear_rate, **kwargs)
         self.width = float(width)
         ts = atomgroup.universe.trajectory.ts
         if "radius" not in ts.data:
             raise InputError("atomgroup: strip profiles need grain radii (dump column radius)")
-        self.strips = max(1, int(round(self._height(ts) / self.width)))
-
-    @staticmethod
-    def _height(ts):
-        return float(ts.data["box"][1][1])
+        self.strips = int(strips) if strips is not None else max(1, int(round(ts.data["box"][1][1] / self.width)))
 
     def _get_aggregator(self):
         return ResultsGroup(lookup={"per_frame": ResultsGroup.flatten_sequence, "heights": ResultsGroup.ndarray_hstack})
@@ -83,43 +131,14 @@ class StripProfiles(TriangulatedAnalysis):
         self.results.per_frame = []
         self.results.heights = np.empty(self.n_frames)
 
-    def _single_frame(self):
-        tri = self._triangulation()
-        F = velocity_gradient(tri)
-        n = tri.n
-        y, vx = tri.points[:n, 1], tri.velocities[:n, 0]
-        radius = self._ts.data["radius"][self._ag.ix]
-        height = self._height(self._ts)
-        areas, index, image = strip_areas(y, radius, height, self.strips, periodic=tri.periodic[1])
-        flat = index.ravel()
+    def frame_values(self, triangulation, frame) -> dict:
+        return {**strip_frame(triangulation, frame.radius, self.strips), "height": triangulation.ly}
 
-        def weighted(values):
-            values = np.broadcast_to(values[:, None] if values.ndim == 1 else values, areas.shape)
-            return np.bincount(flat, weights=(areas * values).ravel(), minlength=self.strips)
-
-        area = np.bincount(flat, weights=areas.ravel(), minlength=self.strips)
-        fxy, fyx = np.nan_to_num(F[:, 0, 1]), np.nan_to_num(F[:, 1, 0])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            frame = {
-                "phi": area / (height / self.strips * tri.lx),
-                # The image one period down moves at -rate * L_y relative to its grain (Lees-Edwards).
-                "vx": weighted(vx[:, None] - image * tri.shear_rate * tri.ly) / area,
-                "F_xy": weighted(fxy) / area,
-                "F_yx": weighted(fyx) / area,
-            }
-        self.results.per_frame.append(frame)
-        self.results.heights[self._frame_index] = height
+    def _store(self, values):
+        self.results.per_frame.append({q: values[q] for q in STRIP_QUANTITIES})
+        self.results.heights[self._frame_index] = values["height"]
 
     def _conclude(self):
         frames = self.results.per_frame
-        self.results.per_frame = {q: np.array([f[q] for f in frames]) for q in ("phi", "vx", "F_xy", "F_yx")}
-        mean = {q: np.nanmean(a, axis=0) for q, a in self.results.per_frame.items()}
-        height = float(np.mean(self.results.heights))
-        self.results.profile = pd.DataFrame({
-            "y": (np.arange(self.strips) + 0.5) * height / self.strips,
-            "phi": mean["phi"],
-            "vx": mean["vx"],
-            "shear_rate": mean["F_xy"],
-            "F_yx": mean["F_yx"],
-            "vorticity": 0.5 * (mean["F_xy"] - mean["F_yx"]),
-        })
+        per_frame = {q: np.array([f[q] for f in frames]) for q in STRIP_QUANTITIES}
+        self.results.update(profile_results(per_frame, self.results.heights))

@@ -29,6 +29,8 @@ SCENE_FLAGS = {
     "thermo_strain": ("thermo_strain", float),
     "dump_strain": ("dump_strain", float),
     "contact_strain": ("contact_strain", float),
+    "analysis_strain": ("analysis_strain", float),
+    "analysis_grains": ("analysis_grains", int),
     "checkpoint_strain": ("checkpoint_strain", float),
     "seed": ("seed", int),
     "dt_fraction": ("dt_fraction", float),
