@@ -16,7 +16,7 @@ from lmpgran.scenes import PlaneShear
 NAMES = [rundir.SCENE_FILE, rundir.DECK_NAME, rundir.RESUME_DECK, rundir.PACKING_DATA, rundir.THERMO_FILE,
          rundir.STRIPS_FILE, rundir.PROFILES_FILE, rundir.DUMP_FILE, *rundir.CHECKPOINTS, rundir.LOG_FILE,
          rundir.RESUME_LOG, rundir.EXECUTION_RECORD, rundir.OUTCOME_FILE, rundir.RUN_RECORD,
-         rundir.TASK_STATE, rundir.TASK_LOG]
+         rundir.TASK_STATE, rundir.TASK_LOG, rundir.INSITU_DIR]
 
 
 def test_each_file_name_is_spelled_in_rundir_alone():
