@@ -3,7 +3,7 @@
 Layers, upstream to downstream (imports flow one way; tests/test_layers.py checks it)::
 
     geometry, errors -> scenes -> identity, rundir -> decks, packing, walls, profiles
-    -> recipes -> outputs -> engine -> io -> analysis -> continuum -> study -> reproduce -> cli
+    -> recipes -> outputs -> io -> analysis -> insitu -> engine -> continuum -> study -> reproduce -> cli
 
 Units are dimensionless: mean grain diameter d = 1, grain density rho = 1, pressure P = 1.
 """
@@ -29,6 +29,7 @@ _EXPORTS = {
     "run": "engine",
     "RunResult": "outputs",
     "load": "io",
+    "load_analysis": "insitu",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

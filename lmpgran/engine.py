@@ -12,7 +12,9 @@ its recipe (lmpgran.recipes) the progress variable's name, the variable that sho
 The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
 continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
 ``lmp -in`` gives. Between chunks the engine watches the run's health (lmpgran.health),
-checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1.
+checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1. When the
+scene asks for in-situ analysis, chunks also end on its sampling steps, where the engine hands
+LAMMPS to lmpgran.insitu (``InSitu.sample``), and each checkpoint writes its rows.
 
 After a crash (SIGKILL, node failure, time limit) :func:`resume` continues from the last
 checkpoint: outputs written after it are cut back (:func:`prepare_resume`) and rewritten, so

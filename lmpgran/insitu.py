@@ -9,7 +9,7 @@ functions that :class:`VelocityGradient`, :class:`JammedClusters` and :class:`St
 run on a dump frame, so the two paths compute the same thing by the same code.
 
 Rows are kept in memory and written at each checkpoint (and at the end) as one Parquet part per
-table, ``insitu/<table>.<step>.parquet`` (lmpgran.rundir), keyed by step:
+table, ``in_situ/<table>.<step>.parquet`` (lmpgran.rundir), keyed by step:
 
 - ``samples``: one row per sample: strain, F averaged over the grains, jammed fraction, ⟨|Δv|⟩,
   layer height, mean diameter;

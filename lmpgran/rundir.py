@@ -12,7 +12,7 @@ A run directory holds everything about one run::
     profiles.parquet  their average over the steady window
     dump.lammpstrj    snapshots, when the scene asks for them
     contacts.lammpstrj   the contact network (dump local), when a plane shear asks for it
-    insitu/<table>.<step>.parquet   in-situ analysis (lmpgran.insitu), when a plane shear
+    in_situ/<table>.<step>.parquet  in-situ analysis (lmpgran.insitu), when a plane shear
                       asks for it: each part holds a table's rows up to the step in its name
     checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
                       pending name, checked healthy, then renamed over the older one)
@@ -49,7 +49,7 @@ DUMP_FILE = "dump.lammpstrj"
 CONTACT_DUMP = "contacts.lammpstrj"
 #: In-situ analysis (lmpgran.insitu): a directory of Parquet parts, one per table and flush,
 #: named by the last step they hold (zero-padded, so that names sort by step).
-INSITU_DIR = "insitu"
+INSITU_DIR = "in_situ"
 INSITU_TABLES = ("samples", "clusters", "strips", "grains")
 INSITU_PART = "{table}.{step:012d}.parquet"
 #: The two checkpoint files a run alternates between.
