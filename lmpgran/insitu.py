@@ -61,8 +61,8 @@ def lammps_frame(lmp, step: int) -> tuple[Frame, np.ndarray]:
 
 
 def analyse_frame(frame: Frame, ids: np.ndarray, *, shear_rate: float, strips: int, strain: float,
-                  keep_grains: bool) -> dict[str, pd.DataFrame]:
-    """One frame's rows of every in-situ table: one triangulation, the three analyses."""
+                  keep_grains: bool) -> dict[str, dict[str, np.ndarray]]:
+    """One frame's rows of every in-situ table, as columns: one triangulation, three analyses."""
     tri = triangulate_frame(frame, shear_rate)
     F = velocity_gradient(tri)
     found = jammed_clusters(tri)
@@ -70,19 +70,19 @@ def analyse_frame(frame: Frame, ids: np.ndarray, *, shear_rate: float, strips: i
     mean_F = np.nanmean(F, axis=0)
     step = frame.step
     tables = {
-        "samples": pd.DataFrame({
+        "samples": {
             "step": [step], "strain": [strain],
             **{f"mean_{name}": [mean_F[a, b]] for name, a, b in _COMPONENTS},
             "jammed_fraction": [found.jammed.mean()], "mean_relative_speed": [found.mean_relative_speed],
             "height": [tri.ly], "diameter": [2.0 * frame.radius.mean()], "clusters": [len(found.sizes)],
-        }),
-        "clusters": pd.DataFrame({"step": np.full(len(found.sizes), step), "size": found.sizes}),
-        "strips": pd.DataFrame({"step": np.full(strips, step), "strip": np.arange(strips),
-                                **{q: profile[q] for q in STRIP_QUANTITIES}}),
+        },
+        "clusters": {"step": np.full(len(found.sizes), step), "size": found.sizes},
+        "strips": {"step": np.full(strips, step), "strip": np.arange(strips),
+                   **{q: profile[q] for q in STRIP_QUANTITIES}},
     }
     if keep_grains:
-        tables["grains"] = pd.DataFrame({"step": np.full(len(ids), step), "id": ids,
-                                         **{name: F[:, a, b] for name, a, b in _COMPONENTS}})
+        tables["grains"] = {"step": np.full(len(ids), step), "id": ids,
+                            **{name: F[:, a, b] for name, a, b in _COMPONENTS}}
     return tables
 
 
@@ -97,7 +97,7 @@ class InSitu:
         self.every = getattr(scene, "analysis_every", None)
         self.rundir = rundir
         self.rank0 = rank0
-        self.pending: dict[str, list[pd.DataFrame]] = {table: [] for table in INSITU_TABLES}
+        self.pending: dict[str, list[dict]] = {table: [] for table in INSITU_TABLES}
         self.samples = 0
         self.seconds = 0.0
 
@@ -126,7 +126,8 @@ class InSitu:
             return
         for table, frames in self.pending.items():
             if frames:
-                write_part(self.rundir, table, step, pd.concat(frames, ignore_index=True))
+                rows = pd.DataFrame({c: np.concatenate([f[c] for f in frames]) for c in frames[0]})
+                write_part(self.rundir, table, step, rows)
                 frames.clear()
 
     def record(self) -> dict | None:

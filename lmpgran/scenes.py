@@ -260,7 +260,6 @@ class PlaneShear:
         for name in ("dump_strain", "profile_strain", "contact_strain", "analysis_strain"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
-        self._check_analysis_grains()
         _positive("checkpoint_strain", self.checkpoint_strain)
         _check_run_settings(self)
         if self.timestep * self.shear_rate_value > 1e-3:
@@ -269,6 +268,7 @@ class PlaneShear:
                 f"1e-3 per step at E={self.material.youngs_modulus:g}; lower I or E"
             )
         _check_step_limit(self, "strain", self.strain)
+        self._check_analysis_grains()
 
     def _check_analysis_grains(self) -> None:
         grains = self.analysis_grains
@@ -280,6 +280,10 @@ class PlaneShear:
             steps = tuple(_integer("analysis_grains", step, 0) for step in grains)
             if not steps:
                 raise InputError("analysis_grains: give an integer k >= 1 or a list of steps, got []")
+            off = [step for step in steps if step % self.analysis_every or step == 0]
+            if off:
+                raise InputError(f"analysis_grains: step {off[0]} is not a sampling step (the multiples "
+                                 f"of {self.analysis_every} from analysis_strain)")
             object.__setattr__(self, "analysis_grains", tuple(sorted(set(steps))))
         else:
             _integer("analysis_grains", grains, 1)

@@ -142,20 +142,22 @@ def test_truncation_drops_rows_after_the_checkpoint_once(tmp_path):
 def test_scene_option_is_validated_and_keeps_old_identities():
     plain = PlaneShear(grains=200)
     assert "analysis_strain" not in plain.to_dict() and "analysis_grains" not in plain.to_dict()
-    scene = PlaneShear(grains=200, analysis_strain=0.05, analysis_grains=[300, 100, 100])
-    assert scene.analysis_grains == (100, 300)
+    k = PlaneShear(grains=200, analysis_strain=0.05).analysis_every
+    scene = PlaneShear(grains=200, analysis_strain=0.05, analysis_grains=[3 * k, k, k])
+    assert scene.analysis_grains == (k, 3 * k)
     assert scene_from_dict(scene.to_dict()) == scene  # as scene.json reads it back
     assert scene.analysis_every == scene.steps_for(0.05)
     every = PlaneShear(grains=200, analysis_strain=0.05, analysis_grains=3)
     k = every.analysis_every
     assert [every.keeps_grains(n * k) for n in range(1, 7)] == [False, False, True, False, False, True]
-    assert scene.keeps_grains(100) and not scene.keeps_grains(200)
+    assert scene.keeps_grains(k) and not scene.keeps_grains(2 * k)
     for bad, match in (({"analysis_strain": 0}, "analysis_strain: must be > 0"),
                        ({"analysis_strain": "x"}, "analysis_strain: expected a number"),
                        ({"analysis_grains": 2}, "analysis_grains: needs analysis_strain"),
                        ({"analysis_strain": 0.1, "analysis_grains": 0}, "analysis_grains: must be an integer >= 1"),
                        ({"analysis_strain": 0.1, "analysis_grains": []}, "analysis_grains: give an integer"),
-                       ({"analysis_strain": 0.1, "analysis_grains": [1.5]}, "analysis_grains: expected an integer")):
+                       ({"analysis_strain": 0.1, "analysis_grains": [1.5]}, "analysis_grains: expected an integer"),
+                       ({"analysis_strain": 0.05, "analysis_grains": [k + 1]}, f"step {k + 1} is not a sampling step")):
         with pytest.raises(InputError, match=match):
             PlaneShear(grains=200, **bad)
 

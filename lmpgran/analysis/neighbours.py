@@ -170,9 +170,12 @@ class Triangulation:
         return t[lowest < self.n]
 
     def edge_vectors(self):
-        """Branch vectors l and relative velocities Δv of :attr:`edges`, first to second."""
-        p, q = self.edges[:, 0], self.edges[:, 1]
-        return self.points[q] - self.points[p], self.velocities[q] - self.velocities[p]
+        """Branch vectors l and relative velocities Δv of :attr:`edges`, first to second
+        (computed once per triangulation; do not modify them)."""
+        if "edge_vectors" not in self.shared:
+            p, q = self.edges[:, 0], self.edges[:, 1]
+            self.shared["edge_vectors"] = (self.points[q] - self.points[p], self.velocities[q] - self.velocities[p])
+        return self.shared["edge_vectors"]
 
     def triangle_edge_keys(self, triangles) -> np.ndarray:
         """(T, 3) integer keys naming each triangle side as a periodic edge.
