@@ -124,14 +124,17 @@ class InSitu:
         """Write the rows sampled up to ``step`` (a checkpoint, or the end) as new parts."""
         if not self.rank0:
             return
+        started = time.perf_counter()
         for table, frames in self.pending.items():
             if frames:
                 rows = pd.DataFrame({c: np.concatenate([f[c] for f in frames]) for c in frames[0]})
                 write_part(self.rundir, table, step, rows)
                 frames.clear()
+        self.seconds += time.perf_counter() - started
 
     def record(self) -> dict | None:
-        """What this execution's in-situ analysis cost, for the execution record."""
+        """What this execution's in-situ analysis cost (gathering, analysing, writing), for
+        the execution record."""
         return None if self.every is None else {"samples": self.samples, "seconds": self.seconds}
 
 
