@@ -12,7 +12,9 @@ its recipe (lmpgran.recipes) the progress variable's name, the variable that sho
 The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
 continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
 ``lmp -in`` gives. Between chunks the engine watches the run's health (lmpgran.health),
-checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1.
+checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1. When the
+scene asks for in-situ analysis, chunks also end on its sampling steps, where the engine hands
+LAMMPS to lmpgran.insitu (``InSitu.sample``), and each checkpoint writes its rows.
 
 After a crash (SIGKILL, node failure, time limit) :func:`resume` continues from the last
 checkpoint: outputs written after it are cut back (:func:`prepare_resume`) and rewritten, so
@@ -43,6 +45,7 @@ from pathlib import Path
 from . import health
 from .decks import render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
+from .insitu import InSitu, truncate_insitu
 from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
 from .identity import scene_key
 from .outputs import RunResult, finish, result_of
@@ -150,6 +153,7 @@ def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
         truncate_strips(rundir.strips, step)
         truncate_dump(rundir.dump, step)
         truncate_dump(rundir.contacts, step)  # dump local frames start the same way
+        truncate_insitu(rundir, step)
     return found
 
 
@@ -293,7 +297,8 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
         lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
         _run_chunks(lmp, scene, deck.steps, checkpoints, rank0=rank0, progress=progress,
-                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart, clock=clock)
+                    checkpoint_seconds=checkpoint_seconds, resumed_from=restart, clock=clock,
+                    insitu=InSitu(scene, rundir, rank0))
     except tuple(_OUTCOMES.values()) as exc:
         if clock is not None:
             clock.update(outcome="stopped" if isinstance(exc, RunStopped) else type(exc).__name__)
@@ -306,7 +311,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
 
 
 def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, rank0: bool,
-                progress: bool, checkpoint_seconds: float, resumed_from: str | None,
+                progress: bool, checkpoint_seconds: float, resumed_from: str | None, insitu: InSitu,
                 clock: ExecutionClock | None = None) -> None:
     start = step = int(lmp.extract_global("ntimestep"))
     if clock is not None:
@@ -331,9 +336,10 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             next_checkpoint = (step // scene.checkpoint_every + 1) * scene.checkpoint_every
             # The last whole output interval is checkpointed: a finished run can be extended.
             last_whole = total // unit * unit
-            # On multiples of unit even after a run to a precision grew from a step between them.
+            # On multiples of unit even after a run to a precision grew from a step between them;
+            # in-situ samples may end a chunk between two multiples of the unit.
             target = min(total, (step // unit + chunk_units) * unit, next_checkpoint,
-                         last_whole if step < last_whole else total)
+                         last_whole if step < last_whole else total, insitu.next_step(step))
             chunk_started = time.perf_counter()
             # start/stop span the whole of this execution, as one `run total upto` would.
             _command(lmp, f"run {target} upto start {start} stop {last_possible} pre {pre} post no",
@@ -342,6 +348,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             chunk_seconds = time.perf_counter() - chunk_started
             chunk_steps, step = target - step, int(lmp.extract_global("ntimestep"))
             _quick_check(lmp, scene, natoms)
+            insitu.sample(lmp, step)
             final = step == last_whole > start
             if step >= total and getattr(scene, "target_error", None) is not None:
                 scene, total = _lengthen_to_precision(scene, consensus, checkpoints.workdir, rank0)
@@ -357,7 +364,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             ])
             chunk_units = -neg_units
             periodic = step % scene.checkpoint_every == 0
-            checkpoint = (step < total and (periodic or timed or stopping)) or final
+            checkpoint = (step < total and step % unit == 0 and (periodic or timed or stopping)) or final
             if checkpoint or health_due or step >= total:
                 check_started = time.perf_counter()
                 measured = health.check(lmp, natoms=natoms, youngs_modulus=scene.material.youngs_modulus,
@@ -375,15 +382,17 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                 if not periodic:  # noinit: between chunks the system is set up; leave it as it is
                     _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
                 checkpoints.commit(step)
+                insitu.flush(step)
                 last_checkpoint = time.perf_counter()
             if bar is not None:
                 bar.update(scene.progress_per_step * step - bar.n)
-            if stopping and step < total:
+            if stopping and checkpoint:
                 raise RunStopped(
                     f"{STOP_SIGNAL.name} received: stopped at {recipe_for(scene).progress_name} "
                     f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
                     f"{checkpoints.latest}; continue with: lmpgran run --resume {checkpoints.workdir}")
     wall = time.perf_counter() - started
+    insitu.flush(step)
     checkpoints.clear_pending()
     if rank0:
         clock.update(step, outcome="complete")
@@ -397,6 +406,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             "resumed_from": resumed_from,
             # The full health checks: how many, their cost, and the last one's measurements.
             "health": {"checks": checks, "seconds": health_seconds, "last": measured},
+            "insitu": insitu.record(),
         })
 
 

@@ -116,9 +116,9 @@ def _to_dict(scene) -> dict:
     out = dataclasses.asdict(scene)
     if not scene.allow_unstable:
         del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
-    for name in ("contact_strain", "target_error", "max_strain"):
+    for name in ("contact_strain", "analysis_strain", "analysis_grains", "target_error", "max_strain"):
         if out.get(name, 0) is None:
-            del out[name]  # likewise: scenes without a contact dump or a target keep their files
+            del out[name]  # likewise: scenes without these outputs or a target keep their hashes
     out["kind"] = scene.kind
     return out
 
@@ -240,6 +240,10 @@ class PlaneShear:
     until ``max_strain`` (default MAX_STRAIN_FACTOR x ``strain``, fixed when the scene is
     made). ``strain`` is then the first length tried. Neither they nor ``strain`` are part of
     the scene's identity (lmpgran.identity): a run can be extended.
+    ``analysis_strain`` is the interval of in-situ analysis (lmpgran.insitu: velocity gradient,
+    jammed clusters and strip profiles computed by the in-process runner from LAMMPS's arrays,
+    no dump; None: none); ``analysis_grains`` which of those samples also keep the per-grain
+    F: every k-th sample (an integer k) or the samples at the listed steps (None: none).
     """
 
     grains: int = 10_000
@@ -258,6 +262,8 @@ class PlaneShear:
     contact_strain: float | None = field(default=None, kw_only=True)
     target_error: float | None = field(default=None, kw_only=True)
     max_strain: float | None = field(default=None, kw_only=True)
+    analysis_strain: float | None = field(default=None, kw_only=True)
+    analysis_grains: int | tuple[int, ...] | None = field(default=None, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
@@ -284,7 +290,7 @@ class PlaneShear:
         _positive("thermo_strain", self.thermo_strain)
         _require("thermo_strain", self.thermo_strain, self.thermo_strain <= self.strain,
                  f"<= strain={self.strain:g}")
-        for name in ("dump_strain", "profile_strain", "contact_strain"):
+        for name in ("dump_strain", "profile_strain", "contact_strain", "analysis_strain"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name))
         _positive("checkpoint_strain", self.checkpoint_strain)
@@ -298,6 +304,7 @@ class PlaneShear:
         _check_step_limit(self, "strain", self.strain)
         if self.max_strain is not None:
             _check_step_limit(self, "max_strain", self.max_strain)
+        self._check_analysis_grains()
 
     def _check_target(self) -> None:
         if self.target_error is None:
@@ -316,6 +323,31 @@ class PlaneShear:
     def max_steps(self) -> int:
         """The most steps a run to a precision may take (its ``steps`` otherwise)."""
         return self.steps if self.max_strain is None else self.steps_for(self.max_strain)
+
+    def _check_analysis_grains(self) -> None:
+        grains = self.analysis_grains
+        if grains is None:
+            return
+        if self.analysis_strain is None:
+            raise InputError(f"analysis_grains: needs analysis_strain (in-situ analysis), got {grains!r}")
+        if isinstance(grains, (list, tuple)):
+            steps = tuple(_integer("analysis_grains", step, 0) for step in grains)
+            if not steps:
+                raise InputError("analysis_grains: give an integer k >= 1 or a list of steps, got []")
+            off = [step for step in steps if step % self.analysis_every or step == 0]
+            if off:
+                raise InputError(f"analysis_grains: step {off[0]} is not a sampling step (the multiples "
+                                 f"of {self.analysis_every} from analysis_strain)")
+            object.__setattr__(self, "analysis_grains", tuple(sorted(set(steps))))
+        else:
+            _integer("analysis_grains", grains, 1)
+
+    def keeps_grains(self, step: int) -> bool:
+        """Whether the in-situ sample at ``step`` keeps the per-grain F."""
+        grains = self.analysis_grains
+        if grains is None:
+            return False
+        return step in grains if isinstance(grains, tuple) else (step // self.analysis_every) % grains == 0
 
     # Derived quantities, in dimensionless units.
     @property
@@ -364,6 +396,11 @@ class PlaneShear:
     @property
     def contact_every(self) -> int | None:
         return None if self.contact_strain is None else self.steps_for(self.contact_strain)
+
+    @property
+    def analysis_every(self) -> int | None:
+        """Steps between in-situ analyses: the same steps as a dump of the same strain."""
+        return None if self.analysis_strain is None else self.steps_for(self.analysis_strain)
 
     @property
     def profile_every(self) -> int | None:
