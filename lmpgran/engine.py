@@ -34,14 +34,15 @@ import threading
 import time
 from pathlib import Path
 
-from . import health
+from . import health, lifeline
 from .decks import render_deck
 from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
 from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
 from .outputs import RunResult, finish, result_of
 from .profiles import truncate_strips
 from .recipes import recipe_for
-from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, promote, read_scene,
+from .identity import scene_key
+from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, RunDir, promote, read_json, read_scene,
                      write_json)
 from .scenes import Scene
 from .thermo import truncate_thermo
@@ -67,17 +68,25 @@ def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | No
     """Write the scene, start configuration and standalone deck into ``workdir`` (nothing is run)."""
     rundir = RunDir(workdir)
     workdir = rundir.path
-    if rundir.holds_run():
-        raise InputError(f"workdir: {workdir} already holds a run; use resume or a new directory")
-    if rundir.checkpoints():
-        # Starting afresh would lose it, and its stale checkpoints could mix into a later resume.
-        raise InputError(f"workdir: {workdir} holds an unfinished run; continue it with "
-                         f"'lmpgran run --resume {workdir}', or use a new directory")
+    refuse_existing_run(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
     rundir.deck.write_text(render_deck(scene).text)
     rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return workdir
+
+
+def refuse_existing_run(workdir: str | Path) -> None:
+    """An InputError if ``workdir`` holds a run, finished or not (starting afresh there would
+    lose it, and its stale checkpoints could mix into a later resume)."""
+    rundir = RunDir(workdir)
+    if rundir.path.exists() and not rundir.path.is_dir():
+        raise InputError(f"workdir: {rundir.path} is a file, not a directory")
+    if rundir.holds_run():
+        raise InputError(f"workdir: {rundir.path} already holds a run; use resume or a new directory")
+    if rundir.checkpoints():
+        raise InputError(f"workdir: {rundir.path} holds an unfinished run; continue it with "
+                         f"'lmpgran run --resume {rundir.path}', or use a new directory")
 
 
 def checkpoint_step(path: Path) -> int | None:
@@ -93,14 +102,33 @@ def checkpoint_step(path: Path) -> int | None:
         lmp.close()
 
 
-def latest_checkpoint(workdir: Path) -> tuple[str, int] | None:
-    found = []
-    for name in CHECKPOINTS:
-        if workdir.joinpath(name).exists():
-            step = checkpoint_step(workdir / name)
-            if step is not None:
-                found.append((step, name))
-    return (max(found)[1], max(found)[0]) if found else None
+def latest_checkpoint(workdir: Path, *, warn: bool = False) -> tuple[str, int] | None:
+    """The newest trusted checkpoint of ``workdir`` as (file name, step), or None if it has
+    none. A checkpoint is trusted only as the file its record describes (size, sha256), of
+    this scene and atom count: never is a damaged or foreign one handed to LAMMPS. With
+    ``warn``, each untrusted one is named in a warning line; if none can be trusted, an
+    InputError names them all.
+    """
+    rundir = RunDir(workdir)
+    scene = read_scene(workdir)
+    identity = {"scene_key": scene_key(scene), "atoms": recipe_for(scene).atoms(scene)}
+    found, faults = [], {}
+    for path in rundir.checkpoints():
+        fault = rundir.checkpoint_fault(path, **identity)
+        if fault is None:
+            found.append((read_json(rundir.checkpoint_record(path))["step"], path.name))
+        else:
+            faults[path.name] = fault
+    described = "; ".join(f"{name}: {fault}" for name, fault in faults.items())
+    if faults and not found:
+        raise InputError(f"resume: no checkpoint of {rundir.path} can be trusted ({described}); "
+                         "start the run again in a new directory")
+    if not found:
+        return None
+    step, name = max(found)
+    if faults and warn:
+        print(f"lmpgran: warning: not trusted ({described}); resuming from {name}", file=sys.stderr)
+    return name, step
 
 
 def truncate_dump(path: Path, before_step: int) -> None:
@@ -129,11 +157,11 @@ def prepare_resume(workdir: str | Path) -> tuple[str, int] | None:
     back to it (thermo rows and profile blocks after it, dump frames from it on), so that the
     run continued from it writes each row and frame once; None if there is no checkpoint.
 
-    Under MPI every rank must call :func:`latest_checkpoint` (it runs LAMMPS); only one may
+    Under MPI every rank reads the checkpoint from :func:`latest_checkpoint`; only one may
     call this.
     """
     workdir = Path(workdir)
-    found = latest_checkpoint(workdir)
+    found = latest_checkpoint(workdir, warn=True)
     if found is not None:
         step = found[1]
         rundir = RunDir(workdir)
@@ -211,10 +239,11 @@ class _Checkpoints:
     """The two checkpoint files: each new one is written under a temporary name, checked
     healthy, then renamed over the older one, so the last good one is never lost."""
 
-    def __init__(self, workdir: Path, latest: str | None, rank0: bool):
+    def __init__(self, workdir: Path, latest: str | None, rank0: bool, scene: Scene):
         self.workdir = workdir
         self.rank0 = rank0
         self.latest = latest
+        self.scene_key = scene_key(scene)
 
     @staticmethod
     def pending(step: int) -> str:
@@ -225,12 +254,30 @@ class _Checkpoints:
             for path in self.workdir.glob(PENDING_CHECKPOINT):
                 path.unlink(missing_ok=True)
 
-    def commit(self, step: int) -> None:
-        """Promote the pending checkpoint of ``step`` (rank 0 wrote it) to the older slot."""
+    def commit(self, step: int, atoms: int) -> None:
+        """Promote the pending checkpoint of ``step`` (rank 0 wrote it) to the older slot, and
+        record its size, checksum, step, scene key and atoms beside it (a kill between the two
+        leaves a record that does not match, so that checkpoint is not trusted)."""
         target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
         if self.rank0:
-            promote(self.workdir / self.pending(step), self.workdir / target)
+            pending, path = self.workdir / self.pending(step), self.workdir / target
+            _check_room(pending)
+            promote(pending, path)
+            RunDir(self.workdir).write_checkpoint_record(path, step=step, scene_key=self.scene_key, atoms=atoms)
         self.latest = target
+
+
+#: Free bytes a disk must still have after a checkpoint, or that checkpoint may be short (a
+#: full disk can cut a restart file without an error from LAMMPS).
+MIN_FREE_BYTES = 1 << 20
+
+
+def _check_room(written: Path) -> None:
+    disk = os.statvfs(written.parent)
+    if disk.f_bavail * disk.f_frsize < MIN_FREE_BYTES:
+        written.unlink(missing_ok=True)
+        raise SimulationError(f"checkpoint: the disk holding {written.parent} is full, so the checkpoint "
+                              "of this step may be incomplete; the last complete one is kept")
 
 
 def _check_seconds(checkpoint_seconds) -> None:
@@ -275,7 +322,7 @@ def execute(workdir: Path, *, resume: bool = False, progress: bool = True,
         lmp.command(f"log {LOG_FILE}" if restart is None else f"log {RESUME_LOG} append")
         for number, line in enumerate(deck.setup.splitlines(), 1):
             _command(lmp, line, f"{deck_file.name} line {number}")
-        checkpoints = _Checkpoints(workdir, restart, rank0)
+        checkpoints = _Checkpoints(workdir, restart, rank0, scene)
         checkpoints.clear_pending()
         # The deck's own checkpoint interval, to pending files: the same steps as `lmp -in`
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
@@ -342,7 +389,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             if checkpoint:
                 if not periodic:  # noinit: between chunks the system is set up; leave it as it is
                     _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
-                checkpoints.commit(step)
+                checkpoints.commit(step, natoms)
                 last_checkpoint = time.perf_counter()
             if bar is not None:
                 bar.update(scene.progress_per_step * step - bar.n)
@@ -361,6 +408,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             "ranks": lmp.extract_setting("world_size"),
             "lammps_version": lmp.version(),
             "resumed_from": resumed_from,
+            "scene_key": checkpoints.scene_key,
             # The full health checks: how many, their cost, and the last one's measurements.
             "health": {"checks": checks, "seconds": health_seconds, "last": measured},
         })
@@ -413,10 +461,26 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
     workdir = rundir.path
     if resume and rundir.holds_run():
         return result_of(workdir)  # finished runs are never rerun
+    if not (resume and rundir.scene_file.exists()):
+        refuse_existing_run(workdir)  # before the lock: a refused run writes nothing
+    # One writer for the whole run: a second one is refused before it touches anything.
+    with rundir.lock():
+        return _run_locked(scene, rundir, resume=resume, progress=progress, ranks=ranks, cache=cache,
+                           checkpoint_seconds=checkpoint_seconds)
+
+
+def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, ranks: int,
+                cache: Path | None, checkpoint_seconds: float) -> RunResult:
+    workdir = rundir.path
+    if resume and rundir.holds_run():
+        return result_of(workdir)  # finished while this process waited to look
     if resume and rundir.scene_file.exists():
         if read_scene(workdir) != scene:
             raise InputError(f"workdir: {workdir} holds a different scene; cannot resume it with this one")
-        if rundir.execution_file.exists():
+        execution = rundir.execution()
+        if execution is not None:
+            if execution.get("scene_key", scene_key(scene)) != scene_key(scene):
+                raise InputError(f"{rundir.execution_file}: recorded for another scene than {rundir.scene_file}")
             return finish(scene, workdir)  # it ran to the end; only its results were not written
     else:
         prepare_run_directory(scene, workdir, cache=cache)
@@ -460,9 +524,14 @@ def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool,
         cmd.append("--no-progress")
     outcome = RunDir(workdir).outcome_file
     outcome.unlink(missing_ok=True)
-    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=child_environment()) as proc, \
-            forwarding_stop_signal(proc):
-        returncode = proc.wait()
+    # mpirun and its ranks: a group of their own, which dies with this process however it ends.
+    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=lifeline.launcher_environment(child_environment()),
+                          preexec_fn=lifeline.own_group) as proc, forwarding_stop_signal(proc):
+        try:
+            returncode = proc.wait()
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise
     raise_outcome(workdir)
     if returncode != 0:
         raise SimulationError(f"mpirun -np {ranks} exited with status {returncode}; see {workdir / LOG_FILE}")
@@ -493,6 +562,7 @@ def _worker_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--checkpoint-seconds", type=float, default=CHECKPOINT_SECONDS)
     args = parser.parse_args(argv)
+    lifeline.watch_launcher()
     try:
         execute(args.workdir, resume=args.resume, progress=not args.no_progress,
                 checkpoint_seconds=args.checkpoint_seconds, outcome=RunDir(args.workdir.resolve()).outcome_file)

@@ -6,7 +6,10 @@ compresses the box isotropically to Pxx = Pyy = P, in chunks, until the pressure
 ``PRESSURE_TOLERANCE`` and the grains are nearly at rest.
 
 Prepared packings are cached as ``packing.data`` (a LAMMPS data file) plus ``packing.json``
-(its metadata), keyed by what determines them: the grains, material, pressure, seed, timestep.
+(its metadata, with the data file's atom count, size and sha256), keyed by what determines
+them: the grains, material, pressure, seed, timestep. One process builds a key at a time
+(a lock per key); an entry is checked against its metadata before each use, and a damaged one
+is rebuilt, with a warning line naming it.
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass
@@ -23,10 +27,10 @@ import numpy as np
 
 from . import __version__
 from .decks import PACKING_DT_FRACTION, render_packing_deck
-from .errors import SimulationError
+from .errors import InputError, SimulationError
 from .identity import key as identity_key
 from .lammps_env import lammps_module
-from .rundir import LOG_FILE, PACKING_DATA, write_json
+from .rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
 from .scenes import PlaneShear
 
 PRESSURE_TOLERANCE = 0.02
@@ -160,13 +164,34 @@ def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bo
     key = packing_key(scene)
     root = (cache or cache_root()) / "packings"
     final = root / key
-    if final.joinpath(PACKING_META).exists() and not refresh:
+    if not refresh and _entry_fault(final, scene) is None:
         return _read_packing(final)
-    root.mkdir(parents=True, exist_ok=True)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cache: cannot create {root}: {exc.strerror}; set LMPGRAN_CACHE to a "
+                         "writable directory") from None
+    # One builder per key: a second one waits, then finds the entry made.
+    with exclusive(root / f".{key}{LOCK_FILE}", "cache", wait=True):
+        for stale in root.glob(f".{key}-*"):  # left by a killed builder (we hold its lock)
+            shutil.rmtree(stale, ignore_errors=True)
+        fault = _entry_fault(final, scene)
+        if fault is None and not refresh:
+            return _read_packing(final)
+        if final.exists() and fault is not None:
+            print(f"lmpgran: warning: cached packing {final} is damaged ({fault}); rebuilding it",
+                  file=sys.stderr)
+        _build(scene, key, root, final)
+    return _read_packing(final)
+
+
+def _build(scene: PlaneShear, key: str, root: Path, final: Path) -> None:
+    """Compress the packing in a temporary directory, then swap it in for ``final`` by renames."""
     building = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
     try:
         started = time.perf_counter()
         state = _compress(scene, building)
+        data = building / PACKING_DATA
         meta = {
             "key": key,
             "grains": scene.grains,
@@ -175,19 +200,52 @@ def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bo
             "material": asdict(scene.material),
             "wall_seconds": time.perf_counter() - started,
             "lmpgran_version": __version__,
+            "atoms": _data_atoms(data),
+            "data_bytes": data.stat().st_size,
+            "data_sha256": sha256(data),
             **state,
         }
         write_json(building / PACKING_META, meta)
-        if refresh and final.exists():
-            shutil.rmtree(final)
-        try:
-            building.rename(final)  # atomic: a packing directory is complete or absent
-        except OSError:
-            if not final.joinpath(PACKING_META).exists():
-                raise
+        if final.exists():  # a damaged entry or a refresh: moved aside, then removed
+            final.rename(building.with_name(building.name + "-old"))
+        building.rename(final)  # atomic: a packing directory is complete or absent
     finally:
         shutil.rmtree(building, ignore_errors=True)
-    return _read_packing(final)
+        shutil.rmtree(building.with_name(building.name + "-old"), ignore_errors=True)
+
+
+def _data_atoms(path: Path) -> int | None:
+    """The atom count in a LAMMPS data file's header, or None if it has none."""
+    with path.open("rb") as fh:
+        for number, line in enumerate(fh):
+            words = line.split()
+            if len(words) == 2 and words[1] == b"atoms" and words[0].isdigit():
+                return int(words[0])
+            if number > 20:
+                return None
+    return None
+
+
+def _entry_fault(directory: Path, scene: PlaneShear) -> str | None:
+    """Why the cache entry ``directory`` cannot be used for ``scene``, or None if it can."""
+    meta_file, data = directory / PACKING_META, directory / PACKING_DATA
+    if not meta_file.exists():
+        return f"no {PACKING_META}"
+    try:
+        meta = json.loads(meta_file.read_text())
+    except (OSError, ValueError):
+        return f"{PACKING_META} is not readable JSON"
+    if not isinstance(meta, dict) or meta.get("grains") != scene.grains or meta.get("key") != directory.name:
+        return f"{PACKING_META} is not of this packing"
+    if not data.exists():
+        return f"no {PACKING_DATA}"
+    if "data_sha256" not in meta:  # an entry of an older lmpgran: its atom count is the check
+        return None if _data_atoms(data) == scene.grains else f"{PACKING_DATA} does not hold {scene.grains} atoms"
+    if data.stat().st_size != meta["data_bytes"] or _data_atoms(data) != meta.get("atoms", scene.grains):
+        return f"{PACKING_DATA} is not the file recorded"
+    if sha256(data) != meta["data_sha256"]:
+        return f"{PACKING_DATA} checksum differs from the recorded one"
+    return None
 
 
 def _read_packing(directory: Path) -> Packing:

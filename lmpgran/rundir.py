@@ -14,6 +14,9 @@ A run directory holds everything about one run::
     contacts.lammpstrj   the contact network (dump local), when a plane shear asks for it
     checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
                       pending name, checked healthy, then renamed over the older one)
+    checkpoint.[ab].json      each checkpoint's size, sha256, step, scene key and atom
+                      count, checked before LAMMPS reads it on resume
+    .lock             held (flock) by the one process that writes the run, for all of it
     log.lammps        the LAMMPS log (log.resume.lammps and deck.resume.lmp: of the resumes)
     .execute.json     written when the execution reaches the last step
     .outcome.json     the error an MPI rank stopped with, for the process that launched it
@@ -28,11 +31,15 @@ fsync-directory of lmpgran.
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
+import hashlib
 import json
 import os
 from pathlib import Path
 
 from .errors import InputError
+from .identity import scene_key
 from .scenes import Scene, scene_from_dict
 
 SCENE_FILE = "scene.json"
@@ -49,6 +56,10 @@ CONTACT_DUMP = "contacts.lammpstrj"
 CHECKPOINTS = ("checkpoint.a.restart", "checkpoint.b.restart")
 #: A checkpoint being written, before its health check (``*`` is its step).
 PENDING_CHECKPOINT = ".pending.*.restart"
+#: Beside each checkpoint, what it must be to be trusted.
+CHECKPOINT_RECORD = ".json"
+#: The lock file of the one writer of a run directory (or a cache entry).
+LOCK_FILE = ".lock"
 LOG_FILE = "log.lammps"
 RESUME_LOG = "log.resume.lammps"
 #: Written by an execution that reached the last step (so only run.json is left to write).
@@ -111,10 +122,49 @@ def read_json(path: str | Path) -> dict | None:
         return None
 
 
+def sha256(path: str | Path) -> str:
+    """The sha256 of a file's bytes, read in blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+@contextlib.contextmanager
+def exclusive(lock: str | Path, what: str, *, wait: bool = False):
+    """Hold an OS lock (flock) on the file ``lock`` for the block: the kernel releases it when
+    the holder ends, however it ends. Without ``wait``, a lock held by another process is an
+    InputError naming ``what`` (before anything is written); with it, wait for its turn.
+
+    The descriptor is not inherited by children (close-on-exec), so MPI ranks never hold it.
+    """
+    lock = Path(lock)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        raise InputError(f"{what}: cannot lock {lock}: {exc.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise InputError(f"{what}: cannot lock {lock}: {exc.strerror}") from None
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise InputError(f"{what}: {lock.parent} is in use by another lmpgran process "
+                             f"(pid {holder}); wait for it to end or use another directory") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
 def recorded_scene(data: dict, where: str) -> Scene:
     """A scene as lmpgran recorded it (in scene.json or run.json), private fields included."""
     data = dict(data)
     data.pop("packing_key", None)
+    data.pop("scene_key", None)
     return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
 
 
@@ -152,6 +202,43 @@ class RunDir:
     task_log = property(lambda self: self.path / TASK_LOG)
     analysis_dir = property(lambda self: self.path / ANALYSIS_DIR)
 
+    lock_file = property(lambda self: self.path / LOCK_FILE)
+
+    def lock(self, what: str = "workdir"):
+        """The one-writer lock of this directory (see :func:`exclusive`); creates the directory."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"{what}: cannot create {self.path}: {exc.strerror}") from None
+        return exclusive(self.lock_file, what)
+
+    @staticmethod
+    def checkpoint_record(checkpoint: Path) -> Path:
+        """The record beside a checkpoint file."""
+        return checkpoint.with_suffix(CHECKPOINT_RECORD)
+
+    def write_checkpoint_record(self, checkpoint: Path, **identity) -> None:
+        """Record what ``checkpoint`` (complete and durable) is: its size and sha256, and
+        ``identity`` (its step, scene key, atoms)."""
+        write_json(self.checkpoint_record(checkpoint),
+                   {"bytes": checkpoint.stat().st_size, "sha256": sha256(checkpoint), **identity})
+
+    def checkpoint_fault(self, checkpoint: Path, **identity) -> str | None:
+        """Why ``checkpoint`` must not be trusted (no record, wrong size or checksum, or
+        another ``identity`` than recorded), or None if it is the file its record describes."""
+        record = read_json(self.checkpoint_record(checkpoint))
+        if not isinstance(record, dict) or not {"bytes", "sha256"} <= record.keys():
+            return "no readable record of it"
+        size = checkpoint.stat().st_size
+        if size != record["bytes"]:
+            return f"{size} bytes, {record['bytes']} recorded"
+        for name, value in identity.items():
+            if record.get(name) != value:
+                return f"{name} {record.get(name)!r} recorded, {value!r} expected"
+        if sha256(checkpoint) != record["sha256"]:
+            return "checksum differs from the recorded one"
+        return None
+
     def checkpoints(self) -> list[Path]:
         """The checkpoint files that exist (none of them checked)."""
         return [self.path / name for name in CHECKPOINTS if (self.path / name).exists()]
@@ -181,13 +268,21 @@ class RunDir:
     def scene(self) -> Scene:
         """The scene this directory runs; an InputError if it is not a run directory."""
         data = self.scene_data()
-        if data is None:
+        if not isinstance(data, dict):
             raise InputError(f"workdir: {self.path} has no readable {SCENE_FILE}; "
                              "it is not an lmpgran run directory")
-        return recorded_scene(data, str(self.scene_file))
+        scene = recorded_scene(data, str(self.scene_file))
+        # The key written with the scene: an edit of scene.json would relabel the run's results.
+        if data.get("scene_key", scene_key(scene)) != scene_key(scene):
+            raise InputError(f"{self.scene_file}: edited after the run began (scene key "
+                             f"{data['scene_key']} recorded, {scene_key(scene)} now); its outputs belong "
+                             "to the recorded scene, so run the new one in a new directory")
+        return scene
 
     def write_scene(self, data: dict) -> None:
-        write_json(self.scene_file, data)
+        """Write scene.json: the scene's fields (and its ``packing_key``), with its key."""
+        scene = recorded_scene(data, str(self.scene_file))
+        write_json(self.scene_file, {**data, "scene_key": scene_key(scene)})
 
     def execution(self) -> dict | None:
         """What an execution that reached the last step recorded, or None."""

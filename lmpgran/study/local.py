@@ -1,9 +1,11 @@
 """The local executor: a study's unfinished jobs in a pool of spawned worker processes."""
 from __future__ import annotations
 
+import functools
 import os
 import sys
 
+from .. import lifeline
 from ..errors import InputError
 from .collect import analyze, collect
 from .points import Job, Study
@@ -40,7 +42,10 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
     failed = {}
     bar = tqdm(total=len(study.jobs), initial=len(study.jobs) - len(todo), unit="job",
                desc=study.name, disable=not progress, file=sys.stderr)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    # Each worker in a group of its own that dies with this process, however it ends.
+    lives_for = functools.partial(lifeline.watch_launcher, os.getpid(), os.getpgid(0), new_group=True)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=lives_for) as pool:
         futures = [pool.submit(_local_worker, job, ranks) for job in todo]
         for future in as_completed(futures):
             key, error = future.result()

@@ -1,0 +1,81 @@
+"""Children die with their parent: the process group and death watch of every child lmpgran starts.
+
+A child (mpirun, or a study pool worker) starts in its own process group with a kernel death
+signal (``prctl(PR_SET_DEATHSIG)``), and every process lmpgran runs in it (each MPI rank,
+each pool worker) watches the pid of the lmpgran that launched it: when that process is gone,
+by any signal including SIGKILL, the watch kills its whole group. mpirun (MPICH hydra) starts
+its ranks itself, beyond the reach of a death signal; the watch in each rank reaches them.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import threading
+
+#: The environment variables that tell a child which lmpgran process it lives for, and
+#: that process's group (a child kills its own group only if lmpgran made it).
+LAUNCHER_ENV = "LMPGRAN_LAUNCHER_PID"
+LAUNCHER_GROUP_ENV = "LMPGRAN_LAUNCHER_PGID"
+#: How often a child looks for its launcher, in seconds.
+WATCH_SECONDS = 0.2
+_PR_SET_DEATHSIG = 1
+
+
+def _set_death_signal() -> None:
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_DEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the watch alone does it
+        pass
+
+
+def own_group() -> None:
+    """``preexec_fn`` of a child: a process group of its own, killed with its parent."""
+    os.setpgid(0, 0)
+    _set_death_signal()
+
+
+def launcher_environment(env: dict[str, str]) -> dict[str, str]:
+    """``env`` naming this process as the launcher its children live for."""
+    return {**env, LAUNCHER_ENV: str(os.getpid()), LAUNCHER_GROUP_ENV: str(os.getpgid(0))}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie launcher (killed, not yet reaped) is gone too.
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def watch_launcher(pid: int | None = None, launcher_group: int | None = None, *,
+                   new_group: bool = False) -> None:
+    """In a child: once the launcher ``pid`` (default: the one named in the environment) has
+    gone, kill this process's group (if lmpgran made it, not ``launcher_group``) and itself;
+    a no-op without a launcher. With ``new_group``, first make a group of its own (a pool
+    worker, which cannot have a ``preexec_fn``)."""
+    if pid is None:
+        named = os.environ.get(LAUNCHER_ENV, "")
+        if not named.isdigit():
+            return
+        pid, launcher_group = int(named), int(os.environ.get(LAUNCHER_GROUP_ENV, "-1"))
+    if new_group:
+        os.setpgid(0, 0)
+    _set_death_signal()  # for a direct child; a grandchild (an MPI rank) relies on the watch
+
+    def watch():
+        while _alive(pid):
+            threading.Event().wait(WATCH_SECONDS)
+        group = os.getpgid(0)
+        if group != launcher_group:
+            os.killpg(group, signal.SIGKILL)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="lmpgran-launcher-watch", daemon=True).start()
