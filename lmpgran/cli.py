@@ -2,7 +2,8 @@
 
 Each command group lives in ``lmpgran/commands/<group>.py`` and exposes
 ``register(subparsers)``; the parser it adds sets ``func(args) -> int``.
-User mistakes (:class:`~lmpgran.errors.InputError`) print one line and exit with status 2, a
+User mistakes (:class:`~lmpgran.errors.InputError`), and paths the system refuses (an
+OSError: read-only, full, not a directory), print one line and exit with status 2, a
 failed run (:class:`~lmpgran.errors.SimulationError`) with 3, and a run stopped by SIGUSR1 after
 its checkpoint (:class:`~lmpgran.errors.RunStopped`) with 75.
 """
@@ -50,18 +51,27 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"lmpgran: error: {exc}", file=sys.stderr)
-        return 2
-    except SimulationError as exc:
-        print(f"lmpgran: simulation failed: {exc}", file=sys.stderr)
-        return 3
-    except RunStopped as exc:
-        print(f"lmpgran: stopped: {exc}", file=sys.stderr)
-        return STOPPED_STATUS
-    except KeyboardInterrupt:
-        print("lmpgran: interrupted", file=sys.stderr)
-        return 130
+    except (InputError, OSError, SimulationError, RunStopped, KeyboardInterrupt) as exc:
+        # The error line is the whole report: objects torn down after it (MDAnalysis readers'
+        # __del__) must not add tracebacks to it.
+        sys.unraisablehook = lambda unraisable: None
+        line, status = _report(exc)
+        print(f"lmpgran: {line}", file=sys.stderr)
+        return status
+
+
+def _report(exc: BaseException) -> tuple[str, int]:
+    """The one line and the exit status of an error that ends a command."""
+    if isinstance(exc, InputError):
+        return f"error: {exc}", 2
+    if isinstance(exc, OSError):  # a path the system refused: read-only, full, not a directory...
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"error: {where}{exc.strerror or exc}", 2
+    if isinstance(exc, SimulationError):
+        return f"simulation failed: {exc}", 3
+    if isinstance(exc, RunStopped):
+        return f"stopped: {exc}", STOPPED_STATUS
+    return "interrupted", 130
 
 
 if __name__ == "__main__":

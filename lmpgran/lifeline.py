@@ -40,7 +40,8 @@ def launcher_environment(env: dict[str, str]) -> dict[str, str]:
     return {**env, LAUNCHER_ENV: str(os.getpid()), LAUNCHER_GROUP_ENV: str(os.getpgid(0))}
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
+    """Whether the process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -71,7 +72,7 @@ def watch_launcher(pid: int | None = None, launcher_group: int | None = None, *,
     _set_death_signal()  # for a direct child; a grandchild (an MPI rank) relies on the watch
 
     def watch():
-        while _alive(pid):
+        while alive(pid):
             threading.Event().wait(WATCH_SECONDS)
         group = os.getpgid(0)
         if group != launcher_group:

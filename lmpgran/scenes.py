@@ -83,18 +83,33 @@ def _check_run_settings(scene) -> None:
         raise InputError(f"material: expected a Material, got {type(scene.material).__name__}")
 
 
+#: LAMMPS's limit on a step count or interval, and on atom IDs (its 32-bit integers).
+LAMMPS_INT_MAX = 2**31 - 1
+
+
 def _check_step_limit(scene, length_name: str, length: float) -> None:
-    if scene.steps > 2**31 - 1:
+    if scene.steps > LAMMPS_INT_MAX:
         raise InputError(f"{length_name}: {length:g} needs {scene.steps} steps, above LAMMPS's 2^31")
+    # Every output interval is a LAMMPS integer too (thermo_strain -> thermo_every, ...).
+    for name in ("thermo", "dump", "profile", "contact", "checkpoint"):
+        every = getattr(scene, f"{name}_every", None)
+        if every is not None and every > LAMMPS_INT_MAX:
+            field_name = f"{name}_{length_name}"
+            raise InputError(f"{field_name}: {getattr(scene, field_name, every):g} is {every} steps, above "
+                             "LAMMPS's 2^31; give an interval shorter than the run")
 
 
 def read_toml(path: str | Path, what: str) -> dict:
     """A TOML file's table; a missing or malformed file is an InputError naming ``what``."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{what}: {path} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{what}: {path} is not UTF-8 text (byte {exc.start}); TOML files are UTF-8") from None
+    except OSError as exc:
+        raise InputError(f"{what}: cannot read {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{what}: {path} is not valid TOML ({exc})") from None
 
@@ -234,6 +249,8 @@ class PlaneShear:
 
     def __post_init__(self) -> None:
         _integer("grains", self.grains, MIN_GRAINS)
+        _require("grains", self.grains, self.grains <= LAMMPS_INT_MAX, f"an integer <= {LAMMPS_INT_MAX} "
+                 "(LAMMPS's atom IDs)")
         _positive("pressure", self.pressure)
         if self.inertial_number is None and self.shear_rate is None:
             object.__setattr__(self, "inertial_number", 0.1)
@@ -579,7 +596,7 @@ def scene_from_dict(data: dict, where: str = "scene", *, allow_unstable: bool = 
         raise InputError(f"{where}: expected a table of scene parameters")
     data = dict(data)
     kind = data.pop("kind", PlaneShear.kind)
-    if kind not in SCENES:
+    if not isinstance(kind, str) or kind not in SCENES:
         raise InputError(f"{where}.kind: unknown scene {kind!r}; allowed: {', '.join(SCENES)}")
     cls = SCENES[kind]
     material = data.pop("material", {})

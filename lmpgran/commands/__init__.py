@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from pathlib import Path
 
 
 class _Deprecated(argparse.Action):
@@ -24,6 +26,35 @@ def add_option(parser, name: str, *, old: str | None = None, **kwargs) -> None:
     if old is not None:
         parser.add_argument(old, dest=action.dest, action=_Deprecated, new=name, type=kwargs.get("type"),
                             metavar=kwargs.get("metavar"))
+
+
+def output_path(text: str) -> Path:
+    """An output path flag's value: '' would quietly mean the current directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a path, got ''")
+    return Path(text)
+
+
+def positive_number(text: str) -> float:
+    """A flag's value that must be a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def positive_integer(text: str) -> int:
+    """A flag's value that must be an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
 
 
 def add_ranks(parser, help: str = "MPI ranks per run (runs under mpirun)", **kwargs) -> None:

@@ -10,6 +10,7 @@ import pandas as pd
 
 from ..errors import InputError
 from ..rundir import atomic, write_json
+from . import output_path, positive_integer
 
 ANALYSES = ("gradient", "clusters")
 SUMMARY = "analysis.json"
@@ -20,11 +21,11 @@ def register(subparsers) -> None:
     p.add_argument("dump", type=Path, help="LAMMPS dump custom file (run.json beside it is read)")
     p.add_argument("--what", default="gradient,clusters",
                    help=f"comma-separated analyses among {', '.join(ANALYSES)} (default: both)")
-    p.add_argument("--out", type=Path, required=True, help="directory for the result tables")
+    p.add_argument("--out", type=output_path, required=True, help="directory for the result tables")
     _frame_options(p)
     p.add_argument("--start", type=int, default=None, help="first frame index")
     p.add_argument("--stop", type=int, default=None, help="frame index to stop before")
-    p.add_argument("--step", type=int, default=None, help="analyse every STEP-th frame")
+    p.add_argument("--step", type=positive_integer, default=None, help="analyse every STEP-th frame")
     p.add_argument("--workers", type=int, default=1, help="processes (MDAnalysis multiprocessing)")
     p.add_argument("--format", choices=("parquet", "csv"), default=None,
                    help="table format (default: parquet if pyarrow is installed, else csv)")
@@ -36,12 +37,12 @@ def register(subparsers) -> None:
     maps = kinds.add_parser("maps", help="F_xy, F_yx, jammed triplets and vorticity of one frame (Fig. 2)")
     maps.add_argument("dump", type=Path)
     maps.add_argument("--frame", type=int, default=-1, help="frame index (default: last)")
-    maps.add_argument("--out", type=Path, required=True, help="directory for the PNG files")
+    maps.add_argument("--out", type=output_path, required=True, help="directory for the PNG files")
     _frame_options(maps)
     maps.set_defaults(func=_plot_maps)
     sizes = kinds.add_parser("clusters", help="cluster-size PDF and <l> against I (Fig. 4)")
     sizes.add_argument("results", type=Path, nargs="+", help="directories written by `lmpgran analyze`")
-    sizes.add_argument("--out", type=Path, required=True, help="directory for the PNG files")
+    sizes.add_argument("--out", type=output_path, required=True, help="directory for the PNG files")
     sizes.set_defaults(func=_plot_clusters)
 
 
@@ -112,7 +113,13 @@ def _analyze(args) -> int:
     fmt = _table_format(args.format)
     if args.workers < 1:
         raise InputError(f"workers: must be >= 1, got {args.workers}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out: {args.out} is a file, not a directory")
     u, grains = _universe(args)
+    n_frames = len(u.trajectory)
+    if not range(n_frames)[slice(args.start, args.stop, args.step)]:
+        raise InputError(f"--start, --stop: select no frame of {args.dump}, which has {n_frames} "
+                         f"(start {args.start}, stop {args.stop})")
     kinds = {"gradient": VelocityGradient, "clusters": JammedClusters}
     analyses = {name: kinds[name](grains, shear_rate=args.shear_rate) for name in what}
     selection = {"start": args.start, "stop": args.stop, "step": args.step}

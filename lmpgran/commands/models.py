@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from . import positive_number
 
 
 def register(subparsers) -> None:
@@ -15,8 +16,8 @@ def register(subparsers) -> None:
 
     s = sub.add_parser("solve", help="solve the models on a PSG or Poiseuille stress profile")
     s.add_argument("--case", choices=("psg", "poiseuille"), default="poiseuille")
-    s.add_argument("--H", type=float, help="layer thickness in d (default: 60 PSG, 80 PF)")
-    s.add_argument("--g", type=float, help="gravity g sqrt(rho/P_w)/d (default: 0.0095 PSG, "
+    s.add_argument("--H", type=positive_number, help="layer thickness in d (default: 60 PSG, 80 PF)")
+    s.add_argument("--g", type=positive_number, help="gravity g sqrt(rho/P_w)/d (default: 0.0095 PSG, "
                                            "0.01 PF)")
     s.add_argument("--mu-top", type=float, default=0.36, help="PSG: mu at the moving wall")
     s.add_argument("--mu0", type=float, default=0.26)
@@ -45,14 +46,18 @@ def _law(args):
     return LocalRheology(args.mu0, args.b)
 
 
+def _given(value, default):
+    return default if value is None else value
+
+
 def _solve(args) -> int:
     from ..continuum import MODELS, cases
 
     if args.case == "psg":
-        H, g = args.H or 60.0, args.g or 0.0095
+        H, g = _given(args.H, 60.0), _given(args.g, 0.0095)
         y, mu, P = cases.psg(np.linspace(0, H, 1000), H=H, g=g, mu_top=args.mu_top)
     else:
-        H, g = args.H or 80.0, args.g or 0.01
+        H, g = _given(args.H, 80.0), _given(args.g, 0.01)
         y, mu, P = cases.poiseuille(np.linspace(0, H, 1000), H=H, g=g)
     law = _law(args)
     print(f"{args.case}: H = {H:g} d, g = {g:g}, mu in [{mu.min():.3f}, {mu.max():.3f}], "
@@ -70,7 +75,10 @@ def _solve(args) -> int:
         columns[f"I_{name}"] = r.I
         columns[f"length_{name}"] = r.length
     if args.csv:
-        pd.DataFrame(columns).to_csv(args.csv, index=False)
+        try:
+            pd.DataFrame(columns).to_csv(args.csv, index=False)
+        except OSError as exc:
+            raise InputError(f"--csv: cannot write {args.csv}: {exc.strerror}") from None
         print(f"wrote {args.csv}")
     return 0
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
-from . import add_ranks, add_workers
+from . import add_ranks, add_workers, output_path
 
 
 def register(subparsers) -> None:
@@ -14,7 +14,7 @@ def register(subparsers) -> None:
     size.add_argument("--quick", action="store_true", help="reduced sizes for 2 cores (the default)")
     size.add_argument("--full", action="store_true",
                       help="the paper's sizes, from studies already run (e.g. through `lmpgran study submit`)")
-    r.add_argument("--out", type=Path, required=True, help="output directory (runs, figures, report.md)")
+    r.add_argument("--out", type=output_path, required=True, help="output directory (runs, figures, report.md)")
     add_workers(r, default="2", help="local runs at once (quick)")
     r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
     r.add_argument("--no-progress", action="store_true")
@@ -24,7 +24,7 @@ def register(subparsers) -> None:
     sub = b.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     a = sub.add_parser("accuracy", help="cost against error of the timestep, contact law, size, "
                                         "sampling and continuum grid")
-    a.add_argument("--out", type=Path, required=True)
+    a.add_argument("--out", type=output_path, required=True)
     a.add_argument("--full", action="store_true", help="larger systems and longer runs")
     add_ranks(a)
     a.set_defaults(func=_accuracy)

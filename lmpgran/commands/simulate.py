@@ -15,8 +15,9 @@ from ..identity import scene_key
 from ..errors import InputError
 from ..presets import PRESETS, preset
 from ..rundir import SCENE_FILE
-from . import add_ranks
+from . import add_ranks, output_path
 from ..scenes import Material, PlaneShear, Scene, load_scene
+from ..study.cost import check_size
 
 # CLI flag -> (scene field, type). Material flags go into the Material.
 SCENE_FLAGS = {
@@ -111,10 +112,11 @@ def register(subparsers) -> None:
                               description="Checkpoints go to the run directory on the scene's interval and every "
                                           "--checkpoint-seconds; SIGUSR1 writes one and stops (exit status 75).")
     _add_scene_arguments(p, optional=True)
-    p.add_argument("--out", type=Path, help="run directory (default: runs/<scene>-<hash>)")
+    p.add_argument("--out", type=output_path, help="run directory (default: runs/<scene>-<hash>)")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the unfinished run in DIR from its last checkpoint (instead of a scene)")
     _add_run_options(p)
+    _add_large(p)
     p.set_defaults(func=_run)
 
     r = subparsers.add_parser("resume", help="continue an unfinished run from its last checkpoint")
@@ -124,14 +126,20 @@ def register(subparsers) -> None:
 
     d = subparsers.add_parser("deck", help="write the standalone LAMMPS deck of a scene (runs nothing)")
     _add_scene_arguments(d)
-    d.add_argument("--out", type=Path, help="directory for deck.lmp and packing.data")
+    d.add_argument("--out", type=output_path, help="directory for deck.lmp and packing.data")
     d.add_argument("--stdout", action="store_true", help="print the deck instead (no packing)")
+    _add_large(d)
     d.set_defaults(func=_deck)
 
     demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (under a minute on 2 cores)")
-    demo.add_argument("--out", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--out", type=output_path, default=Path("runs/demo"))
     demo.add_argument("--no-progress", action="store_true")
     demo.set_defaults(func=_demo)
+
+
+def _add_large(p) -> None:
+    p.add_argument("--large", action="store_true",
+                   help="run a scene above the size check (its memory and time are printed when refused)")
 
 
 def _add_run_options(p) -> None:
@@ -168,6 +176,7 @@ def _run(args) -> int:
     scene = scene_from_args(args)
     ranks = _ranks(args.ranks)
     seconds = _checkpoint_seconds(args.checkpoint_seconds)
+    check_size(scene, ranks=ranks, large=args.large)
     workdir = args.out or default_run_directory(scene)
     print(f"{describe(scene)} -> {workdir}")
     result = run(scene, workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
@@ -191,6 +200,7 @@ def _deck(args) -> int:
     if args.stdout:
         print(render_deck(scene).text, end="")
         return 0
+    check_size(scene, large=args.large)
     workdir = args.out or default_run_directory(scene)
     prepare_run_directory(scene, workdir)
     print(f"wrote {workdir}/deck.lmp (run it there with: lmp -in deck.lmp)")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from . import add_option, add_ranks, add_workers
+from . import add_option, add_ranks, add_workers, output_path, positive_integer, positive_number
 
 
 def register(subparsers) -> None:
@@ -18,7 +18,7 @@ def register(subparsers) -> None:
         a = sub.add_parser(name, help=help)
         if study:
             a.add_argument("file", type=Path, help="a study file (workflows/*.toml) or a submission's jobs.json")
-            a.add_argument("--root", type=Path, help="where the study's jobs live (default: studies/<name>)")
+            a.add_argument("--root", type=output_path, help="where the study's jobs live (default: studies/<name>)")
         a.set_defaults(func=func)
         return a
 
@@ -35,7 +35,7 @@ def register(subparsers) -> None:
     s.add_argument("--account")
     s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
                                   "(default: twice the estimate of the longest job)")
-    s.add_argument("--nodes", type=int)
+    s.add_argument("--nodes", type=positive_integer)
     add_option(s, "--ranks", old="--ntasks", type=int, metavar="R",
                help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
     s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
@@ -45,8 +45,8 @@ def register(subparsers) -> None:
     s.add_argument("--launcher", metavar="CMD",
                    help="run lmpgran's in-process runner under CMD (default with --ranks > 1: 'srun --mpi=pmi2')")
     s.add_argument("--python", default=sys.executable, help="python with lmpgran, as seen on the nodes")
-    s.add_argument("--max-parallel", type=int, metavar="N", help="array tasks running at once")
-    s.add_argument("--rate", type=float, help="atom-steps/s per core for the time estimate")
+    s.add_argument("--max-parallel", type=positive_integer, metavar="N", help="array tasks running at once")
+    s.add_argument("--rate", type=positive_number, help="atom-steps/s per core for the time estimate")
     s.add_argument("--dry-run", action="store_true", help="print the scripts; write and queue nothing")
 
     st = action("status", "done, running, failed and pending jobs; the log tail of failed ones", _status)
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
 
     e = action("estimate", "predicted core-hours per job from scene sizes and measured atom-steps/s",
                _estimate)
-    e.add_argument("--rate", type=float, help="atom-steps/s per core (default: measured here)")
+    e.add_argument("--rate", type=positive_number, help="atom-steps/s per core (default: measured here)")
     e.add_argument("--cores", type=int, default=1, help="also print the wall time on this many cores")
 
     t = action("task", "run one job (what each batch array task calls)", _task)

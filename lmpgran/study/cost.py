@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 from ..errors import InputError
 from ..recipes import recipe_for
@@ -10,6 +11,27 @@ from .points import Job, Study
 #: Atom-steps per second per core for pair granular in 2D on this machine: 6.5e6 at 10k grains
 #: (DESIGN.md), 7.3e6 measured on an idle core at 200 grains. See docs/hpc.md for how it predicts.
 ATOM_STEPS_PER_CORE_SECOND = 6.5e6
+
+
+#: Memory per atom of a LAMMPS granular run: 340-540 bytes measured (peak RSS) compressing
+#: 2e5 and 2e4 grains on this machine; rounded up.
+BYTES_PER_ATOM = 600
+#: Above this many atoms, or more memory than this machine has, a run needs ``--large``.
+LARGE_ATOMS = 5_000_000
+
+
+def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> None:
+    """An InputError, with the memory and time a run would take, if ``scene`` is larger than
+    LARGE_ATOMS or than this machine's memory, unless ``large``."""
+    atoms = recipe_for(scene).atoms(scene)
+    memory = atoms * BYTES_PER_ATOM
+    physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    if large or (atoms <= LARGE_ATOMS and memory <= physical):
+        return
+    hours = atoms * scene.steps / rate / 3600.0 / ranks
+    raise InputError(f"grains: {atoms} atoms need about {memory / 1e9:.3g} GB of memory (this machine has "
+                     f"{physical / 1e9:.3g} GB) and {hours:.3g} h on {ranks} rank(s) at {rate:.2g} atom-steps/s "
+                     f"per core; above {LARGE_ATOMS} atoms, pass --large to run it anyway")
 
 
 def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:

@@ -1,8 +1,10 @@
 """The local executor: a study's unfinished jobs in a pool of spawned worker processes."""
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import signal
 import sys
 
 from .. import lifeline
@@ -46,13 +48,19 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
     lives_for = functools.partial(lifeline.watch_launcher, os.getpid(), os.getpgid(0), new_group=True)
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                              initializer=lives_for) as pool:
-        futures = [pool.submit(_local_worker, job, ranks) for job in todo]
-        for future in as_completed(futures):
-            key, error = future.result()
-            if error:
-                failed[by_key[key].label] = error
-                bar.set_postfix(failed=len(failed))
-            bar.update(1)
+        try:
+            futures = [pool.submit(_local_worker, job, ranks) for job in todo]
+            for future in as_completed(futures):
+                key, error = future.result()
+                if error:
+                    failed[by_key[key].label] = error
+                    bar.set_postfix(failed=len(failed))
+                bar.update(1)
+        except BaseException:  # interrupted: the workers (and their mpirun) stop now, not after their job
+            for worker in multiprocessing.active_children():
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(worker.pid, signal.SIGKILL)
+            raise
     bar.close()
     failed.update({label: f"analysis: {error}" for label, error in analyze(study)[2].items()})
     collect(study)

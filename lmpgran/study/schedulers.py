@@ -88,10 +88,14 @@ def parse_time(value: str | int) -> int:
         raise InputError(f"--time: {value!r} must be minutes or [D-]HH:MM:SS")
     days, hours, minutes, seconds, only_minutes = match.groups()
     if only_minutes is not None:
-        return int(only_minutes) * 60
-    if int(minutes) > 59 or int(seconds) > 59:
+        total = int(only_minutes) * 60
+    elif int(minutes) > 59 or int(seconds) > 59:
         raise InputError(f"--time: {value!r} has minutes or seconds above 59")
-    return ((int(days or 0) * 24 + int(hours)) * 60 + int(minutes)) * 60 + int(seconds)
+    else:
+        total = ((int(days or 0) * 24 + int(hours)) * 60 + int(minutes)) * 60 + int(seconds)
+    if total <= 0:  # Slurm reads 0 as no limit at all
+        raise InputError(f"--time: {value!r} must be a limit above zero")
+    return total
 
 
 def _slurm_time(seconds: int) -> str:

@@ -9,11 +9,11 @@ A job directory is a run directory (lmpgran.rundir) with a runner's records besi
 """
 from __future__ import annotations
 
-import os
 import socket
 from dataclasses import dataclass
 
 from .points import Job, Study
+from ..lifeline import alive
 from .schedulers import scheduler_alive
 
 
@@ -29,16 +29,6 @@ def analysis_complete(job: Job) -> bool:
 class JobState:
     state: str  # done, running, failed or pending
     detail: str = ""
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def job_states(study: Study, queued: dict[str, str] | None = None) -> dict[str, JobState]:
@@ -75,7 +65,7 @@ def running_state(task: dict, alive: set[str] | None, host: str) -> JobState:
             return JobState("failed", f"batch job {task['scheduler_job']} ended without finishing "
                                       "(time limit, cancel or node failure)")
         return JobState("running", f"batch job {task['scheduler_job']} on {task['host']}")
-    if task["host"] == host and not _pid_alive(task["pid"]):
+    if task["host"] == host and not alive(task["pid"]):
         return JobState("failed", f"process {task['pid']} died (interrupted?)")
     return JobState("running", f"pid {task['pid']} on {task['host']}")
 
