@@ -13,7 +13,7 @@ import socket
 from dataclasses import dataclass
 
 from .points import Job, Study
-from ..lifeline import alive
+from .. import lifeline
 from .schedulers import scheduler_alive
 
 
@@ -65,7 +65,7 @@ def running_state(task: dict, alive: set[str] | None, host: str) -> JobState:
             return JobState("failed", f"batch job {task['scheduler_job']} ended without finishing "
                                       "(time limit, cancel or node failure)")
         return JobState("running", f"batch job {task['scheduler_job']} on {task['host']}")
-    if task["host"] == host and not alive(task["pid"]):
+    if task["host"] == host and not lifeline.alive(task["pid"]):
         return JobState("failed", f"process {task['pid']} died (interrupted?)")
     return JobState("running", f"pid {task['pid']} on {task['host']}")
 
