@@ -69,10 +69,10 @@ def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | No
     rundir = RunDir(workdir)
     workdir = rundir.path
     refuse_existing_run(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
-    rundir.deck.write_text(render_deck(scene).text)
-    rundir.write_scene({**scene.to_dict(), "packing_key": key})
+    with rundir.created():
+        key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
+        rundir.deck.write_text(render_deck(scene).text)
+        rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return workdir
 
 

@@ -204,13 +204,30 @@ class RunDir:
 
     lock_file = property(lambda self: self.path / LOCK_FILE)
 
-    def lock(self, what: str = "workdir"):
-        """The one-writer lock of this directory (see :func:`exclusive`); creates the directory."""
+    @contextlib.contextmanager
+    def created(self, what: str = "workdir"):
+        """Create the directory (and its parents) for the block; if the block fails before it
+        wrote anything there but the lock file, remove what this created: a refused command
+        leaves nothing behind."""
+        missing = [p for p in (self.path, *self.path.parents) if not p.exists()]
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{what}: cannot create {self.path}: {exc.strerror}") from None
-        return exclusive(self.lock_file, what)
+        try:
+            yield self.path
+        except BaseException:
+            if missing and {p.name for p in self.path.iterdir()} <= {LOCK_FILE}:
+                self.lock_file.unlink(missing_ok=True)
+                for path in missing:  # deepest first
+                    path.rmdir()
+            raise
+
+    @contextlib.contextmanager
+    def lock(self, what: str = "workdir"):
+        """The one-writer lock of this directory (see :func:`exclusive`), created if need be."""
+        with self.created(what), exclusive(self.lock_file, what):
+            yield
 
     @staticmethod
     def checkpoint_record(checkpoint: Path) -> Path:

@@ -111,3 +111,153 @@ def test_the_catalogue_spans_every_interface():
     assert len(CASES) >= 25
     assert {"run", "resume", "deck", "analyze", "presets", "models compare", "models fit",
             "study estimate", "study run"} <= commands
+
+
+# ---- Reliability II (issue 12): paths the system refuses, odd values, corrupt records -----
+# These run the command line in this process (cli.main), so that each takes milliseconds;
+# none may start LAMMPS. (id, input files {name: text, bytes or None for a directory},
+# argv, text the error line must hold, environment: '@' is the case's directory).
+DEGENERATE_DUMP = (DUMP_HEADER + "ITEM: ATOMS id type x y z vx vy vz radius\n"
+                   + "".join(f"{i} 1 {i} {i} 0 0 0 0 0.5\n" for i in (1, 2, 3)))
+RUN = ["run", "plane-shear", "--out", "out/r"]
+SUBMIT = ["study", "submit", "in/st.toml", "--root", "out/s", "--dry-run"]
+MORE_CASES = [
+    # paths: a file, under a file, read-only (/sys even for root), empty, full (/dev/full)
+    ("out-is-a-file", {"f": "x"}, ["run", "plane-shear", "--out", "in/f"], "in/f is a file", {}),
+    ("out-under-a-file", {"f": "x"}, ["run", "plane-shear", "--out", "in/f/r"], "in/f/r", {}),
+    ("out-read-only", {}, ["run", "plane-shear", "--out", "/sys/lmpgran-run"], "/sys/lmpgran-run", {}),
+    ("out-empty", {}, ["run", "plane-shear", "--out", ""], "--out", {}),
+    ("deck-out-file", {"f": "x"}, ["deck", "plane-shear", "--out", "in/f"], "in/f is a file", {}),
+    ("deck-out-empty", {}, ["deck", "plane-shear", "--out", ""], "--out", {}),
+    ("analyze-out-empty", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "in/d.lammpstrj", "--out", ""], "--out", {}),
+    ("analyze-out-file", {"d.lammpstrj": DEGENERATE_DUMP, "f": "x"},
+     ["analyze", "in/d.lammpstrj", "--out", "in/f", "--quiet"], "in/f is a file", {}),
+    ("maps-out-empty", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "maps", "in/d.lammpstrj", "--out", ""], "--out", {}),
+    ("reproduce-out-empty", {}, ["reproduce", "--out", ""], "--out", {}),
+    ("study-root-empty", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--root", ""], "--root", {}),
+    ("models-csv-full", {}, ["models", "solve", "--csv", "/dev/full"], "--csv: cannot write /dev/full", {}),
+    ("cache-is-a-file", {"c": "x"}, ["deck", "plane-shear", "--out", "out/d"], "in/c", {"LMPGRAN_CACHE": "@/in/c"}),
+    ("cache-read-only", {}, ["deck", "plane-shear", "--out", "out/d"], "/sys/lmpgran-cache",
+     {"LMPGRAN_CACHE": "/sys/lmpgran-cache"}),
+    ("home-read-only", {}, ["deck", "plane-shear", "--out", "out/d"], "/sys/.cache", {"HOME": "/sys", "LMPGRAN_CACHE": ""}),
+    ("resume-a-file", {"f": "x"}, ["resume", "in/f"], "in/f", {}),
+    # TOML files
+    ("toml-not-utf8", {"s.toml": b"grains = 300\xff\xfe\n"}, ["run", "in/s.toml"], "not UTF-8", {}),
+    ("toml-directory", {"s.toml": None}, ["run", "in/s.toml"], "in/s.toml: Is a directory", {}),
+    ("study-not-utf8", {"st.toml": b"\xff\xfe"}, ["study", "estimate", "in/st.toml"], "not UTF-8", {}),
+    ("study-directory", {"st.toml": None}, ["study", "estimate", "in/st.toml"], "Is a directory", {}),
+    ("kind-list", {"s.toml": 'kind = ["psg"]\n'}, ["run", "in/s.toml"], "kind: unknown scene ['psg']", {}),
+    ("kind-number", {"s.toml": "kind = 3\n"}, ["run", "in/s.toml"], "kind: unknown scene 3", {}),
+    ("kind-empty", {"s.toml": 'kind = ""\n'}, ["run", "in/s.toml"], "kind: unknown scene ''", {}),
+    ("grains-20-digits", {"s.toml": "grains = 12345678901234567890\n"}, ["run", "in/s.toml"], "grains", {}),
+    ("grains-bool", {"s.toml": "grains = true\n"}, ["run", "in/s.toml"], "grains", {}),
+    ("grains-float", {"s.toml": "grains = 300.5\n"}, ["run", "in/s.toml"], "grains", {}),
+    ("strain-text", {"s.toml": 'strain = "2"\n'}, ["run", "in/s.toml"], "strain", {}),
+    ("material-not-a-table", {"s.toml": "material = 3\n"}, ["run", "in/s.toml"], "material", {}),
+    ("pressure-negative", {"s.toml": "pressure = -1.0\n"}, ["run", "in/s.toml"], "pressure", {}),
+    ("psg-time-1e20", {"s.toml": 'kind = "psg"\ncheckpoint_time = 1e20\n'}, ["run", "in/s.toml"], "checkpoint_time", {}),
+    # values of run flags
+    ("grains-flag-20-digits", {}, [*RUN, "--grains", "12345678901234567890"], "grains", {}),
+    ("grains-size-check", {}, [*RUN, "--grains", "1000000000"], "--large", {}),
+    ("grains-zero", {}, [*RUN, "--grains", "0"], "grains", {}),
+    ("grains-negative", {}, [*RUN, "--grains", "-5"], "grains", {}),
+    ("grains-fraction", {}, [*RUN, "--grains", "1.5"], "--grains", {}),
+    ("checkpoint-strain-1e20", {}, [*RUN, "--checkpoint-strain", "1e20"], "checkpoint_strain", {}),
+    ("dump-strain-1e20", {}, [*RUN, "--dump-strain", "1e20"], "dump_strain", {}),
+    ("thermo-strain-zero", {}, [*RUN, "--thermo-strain", "0"], "thermo_strain", {}),
+    ("checkpoint-strain-zero", {}, [*RUN, "--checkpoint-strain", "0"], "checkpoint_strain", {}),
+    ("strain-1e20", {}, [*RUN, "--strain", "1e20"], "strain", {}),
+    ("strain-negative", {}, [*RUN, "--strain", "-1"], "strain", {}),
+    ("I-zero", {}, [*RUN, "--I", "0"], "inertial_number", {}),
+    ("I-nan", {}, [*RUN, "--I", "nan"], "inertial_number", {}),
+    ("pressure-zero", {}, [*RUN, "--pressure", "0"], "pressure", {}),
+    ("seed-zero", {}, [*RUN, "--seed", "0"], "seed", {}),
+    ("seed-text", {}, [*RUN, "--seed", "abc"], "--seed", {}),
+    ("E-zero", {}, [*RUN, "--E", "0"], "youngs_modulus", {}),
+    ("friction-negative", {}, [*RUN, "--friction", "-1"], "friction", {}),
+    ("polydispersity-above-one", {}, [*RUN, "--polydispersity", "1.5"], "polydispersity", {}),
+    ("ranks-zero", {}, [*RUN, "--ranks", "0"], "--ranks", {}),
+    ("ranks-text", {}, [*RUN, "--ranks", "two"], "--ranks", {}),
+    ("checkpoint-seconds-inf", {}, [*RUN, "--checkpoint-seconds", "inf"], "--checkpoint-seconds", {}),
+    ("checkpoint-seconds-negative", {}, [*RUN, "--checkpoint-seconds", "-1"], "--checkpoint-seconds", {}),
+    # analyze
+    ("analyze-step-zero", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "in/d.lammpstrj", "--step", "0", "--out", "out/a"],
+     "--step", {}),
+    ("analyze-step-negative", {"d.lammpstrj": DUMP_HEADER},
+     ["analyze", "in/d.lammpstrj", "--step", "-1", "--out", "out/a"], "--step", {}),
+    ("analyze-start-past-end", {"d.lammpstrj": DEGENERATE_DUMP},
+     ["analyze", "in/d.lammpstrj", "--start", "1000", "--out", "out/a"], "--start", {}),
+    ("analyze-stop-zero", {"d.lammpstrj": DEGENERATE_DUMP},
+     ["analyze", "in/d.lammpstrj", "--stop", "0", "--out", "out/a"], "--stop", {}),
+    ("analyze-degenerate", {"d.lammpstrj": DEGENERATE_DUMP}, ["analyze", "in/d.lammpstrj", "--out", "out/a", "--quiet"],
+     "box", {}),
+    ("analyze-format", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "in/d.lammpstrj", "--format", "xlsx", "--out", "out/a"],
+     "--format", {}),
+    # models
+    ("models-g-zero", {}, ["models", "solve", "--g", "0"], "--g", {}),
+    ("models-H-zero", {}, ["models", "solve", "--H", "0"], "--H", {}),
+    ("models-H-negative", {}, ["models", "solve", "--H", "-5"], "--H", {}),
+    ("models-g-inf", {}, ["models", "solve", "--case", "psg", "--g", "inf"], "--g", {}),
+    ("models-n-zero", {}, ["models", "solve", "--n", "0"], "n must be an integer >= 3", {}),
+    # studies
+    ("submit-time-zero", {"st.toml": STUDY}, [*SUBMIT, "--time", "0"], "--time", {}),
+    ("submit-time-zero-hms", {"st.toml": STUDY}, [*SUBMIT, "--time", "00:00:00"], "--time", {}),
+    ("submit-time-text", {"st.toml": STUDY}, [*SUBMIT, "--time", "soon"], "--time", {}),
+    ("submit-time-minutes-60", {"st.toml": STUDY}, [*SUBMIT, "--time", "1:60:00"], "--time", {}),
+    ("submit-rate-zero", {"st.toml": STUDY}, [*SUBMIT, "--rate", "0"], "--rate", {}),
+    ("submit-rate-negative", {"st.toml": STUDY}, [*SUBMIT, "--rate", "-5"], "--rate", {}),
+    ("submit-rate-inf", {"st.toml": STUDY}, [*SUBMIT, "--rate", "inf"], "--rate", {}),
+    ("submit-nodes-zero", {"st.toml": STUDY}, [*SUBMIT, "--nodes", "0"], "--nodes", {}),
+    ("submit-max-parallel-zero", {"st.toml": STUDY}, [*SUBMIT, "--max-parallel", "0"], "--max-parallel", {}),
+    ("estimate-rate-zero", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--rate", "0"], "--rate", {}),
+    ("estimate-rate-nan", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--rate", "nan"], "--rate", {}),
+    # corrupt records
+    ("resume-corrupt-scene", {"r/scene.json": "{", "r/checkpoint.a.restart": "x"}, ["resume", "in/r"], "scene.json", {}),
+    ("resume-scene-not-a-mapping", {"r/scene.json": "[1, 2]"}, ["resume", "in/r"], "scene.json", {}),
+    ("resume-corrupt-run", {"r/scene.json": "{}", "r/run.json": "{"}, ["resume", "in/r"], "run.json", {}),
+    ("status-corrupt-jobs", {"jobs.json": "{"}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
+    ("status-jobs-a-list", {"jobs.json": "[]"}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
+    ("status-jobs-a-directory", {"jobs.json": None}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
+]
+
+
+@pytest.mark.parametrize("files,argv,names,env", [c[1:] for c in MORE_CASES], ids=[c[0] for c in MORE_CASES])
+def test_os_errors_and_odd_values_are_one_line(tmp_path, monkeypatch, capfd, files, argv, names, env):
+    from lmpgran import cli
+
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    for name, content in files.items():
+        path = inputs / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if content is None:
+            path.mkdir()
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text(content)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)  # main() silences teardown
+    monkeypatch.setenv("LMPGRAN_CACHE", str(tmp_path / "cache"))
+    for key, value in env.items():
+        monkeypatch.setenv(key, value.replace("@", str(tmp_path)))
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    try:
+        status = cli.main(argv)
+    except SystemExit as exc:  # argparse
+        status = exc.code
+    lines = capfd.readouterr().err.strip().splitlines()
+    assert status == 2, lines
+    assert len(lines) == 1 and lines[0].startswith("lmpgran: error: "), lines
+    assert names in lines[0]
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_the_catalogue_holds_every_class_of_issue_12():
+    ids = {c[0] for c in MORE_CASES}
+    assert len(MORE_CASES) >= 60 and len(ids) == len(MORE_CASES)
+    assert len(CASES) + len(MORE_CASES) == CATALOGUE_SIZE  # the count the README gives
+
+
+#: The whole catalogue, as the README's reliability section counts it.
+CATALOGUE_SIZE = 121

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -249,7 +250,8 @@ def load_study(path: str | Path, root: str | Path | None = None) -> Study:
 def write_manifest(study: Study, path: Path) -> Path:
     """Freeze the expanded study as JSON, for batch jobs that must not depend on later edits."""
     data = {"study": study.name, "description": study.description, "source": str(study.source),
-            "root": str(study.root.resolve()), "resources": study.resources,
+            # The root relative to the manifest (which lives under it): a moved study keeps its jobs.
+            "root": os.path.relpath(study.root.resolve(), path.parent.resolve()), "resources": study.resources,
             "lmpgran_version": __version__, "jobs": [job.to_dict() for job in study.jobs]}
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, data)
@@ -259,9 +261,9 @@ def write_manifest(study: Study, path: Path) -> Path:
 def load_manifest(path: str | Path) -> Study:
     path = Path(path)
     data = read_json(path)
-    if data is None:
+    if not isinstance(data, dict) or not {"study", "root", "jobs"} <= data.keys():
         raise InputError(f"manifest: cannot read {path}")
-    root = Path(data["root"])
+    root = (path.parent / data["root"]).resolve()  # relative to the manifest (absolute before)
     jobs = [Job(label=j["label"], scene=scene_from_dict(j["scene"], where=f"{path} job {j['label']}"),
                 root=root, steps=tuple(j["steps"])) for j in data["jobs"]]
     for job, entry in zip(jobs, data["jobs"]):
