@@ -61,7 +61,7 @@ CHECKPOINT_SECONDS = 1800.0
 HEALTH_CHUNKS = 10
 HEALTH_SECONDS = 10.0
 #: Slurm's pre-timeout warning (sbatch --signal=B:USR1@120): checkpoint and stop.
-STOP_SIGNAL = signal.SIGUSR1
+STOP_SIGNAL = lifeline.STOP_SIGNAL
 
 
 def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | None = None) -> Path:
@@ -213,28 +213,6 @@ class _Consensus:
         return list(recv)
 
 
-class _StopRequest:
-    """Records STOP_SIGNAL (Slurm's pre-timeout warning) for the end of the current chunk."""
-
-    def __init__(self):
-        self.received = False
-        self._previous = None
-
-    def __enter__(self):
-        # Signal handlers can only be set from the main thread; elsewhere the signal keeps
-        # its default action.
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(STOP_SIGNAL, self._handle)
-        return self
-
-    def _handle(self, signum, frame):
-        self.received = True
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(STOP_SIGNAL, self._previous)
-
-
 class _Checkpoints:
     """The two checkpoint files: each new one is written under a temporary name, checked
     healthy, then renamed over the older one, so the last good one is never lost."""
@@ -350,7 +328,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
     started = last_checkpoint = last_health = time.perf_counter()
     chunks_unchecked, health_seconds, checks, measured = 0, 0.0, 0, {}
     pre = "yes"
-    with _StopRequest() as stop, contextlib.ExitStack() as closing:
+    with lifeline.StopRequest() as stop, contextlib.ExitStack() as closing:
         if bar is not None:
             closing.callback(bar.close)
         while step < total:

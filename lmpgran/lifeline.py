@@ -1,4 +1,7 @@
-"""Children die with their parent: the process group and death watch of every child lmpgran starts.
+"""Signals between lmpgran and its processes: children die with their parent, and a stop request.
+
+The stop request: STOP_SIGNAL (Slurm's pre-timeout warning), recorded by :class:`StopRequest`
+for the next point where a run (or a packing) can stop cleanly.
 
 A child (mpirun, or a study pool worker) starts in its own process group with a kernel death
 signal (``prctl(PR_SET_DEATHSIG)``), and every process lmpgran runs in it (each MPI rank,
@@ -13,6 +16,8 @@ import os
 import signal
 import threading
 
+#: Slurm's pre-timeout warning (sbatch --signal=B:USR1@120): checkpoint and stop.
+STOP_SIGNAL = signal.SIGUSR1
 #: The environment variables that tell a child which lmpgran process it lives for, and
 #: that process's group (a child kills its own group only if lmpgran made it).
 LAUNCHER_ENV = "LMPGRAN_LAUNCHER_PID"
@@ -80,3 +85,25 @@ def watch_launcher(pid: int | None = None, launcher_group: int | None = None, *,
         os.kill(os.getpid(), signal.SIGKILL)
 
     threading.Thread(target=watch, name="lmpgran-launcher-watch", daemon=True).start()
+
+
+class StopRequest:
+    """Records STOP_SIGNAL (Slurm's pre-timeout warning) for the end of the current chunk."""
+
+    def __init__(self):
+        self.received = False
+        self._previous = None
+
+    def __enter__(self):
+        # Signal handlers can only be set from the main thread; elsewhere the signal keeps
+        # its default action.
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(STOP_SIGNAL, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.received = True
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(STOP_SIGNAL, self._previous)

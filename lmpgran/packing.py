@@ -27,9 +27,10 @@ import numpy as np
 
 from . import __version__
 from .decks import PACKING_DT_FRACTION, render_packing_deck
-from .errors import InputError, SimulationError
+from .errors import InputError, RunStopped, SimulationError
 from .identity import key as identity_key
 from .lammps_env import lammps_module
+from .lifeline import STOP_SIGNAL, StopRequest
 from .rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
 from .scenes import PlaneShear
 
@@ -131,32 +132,39 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
         os.chdir(workdir)
         lmp.commands_string(deck)
         max_chunks = math.ceil(MAX_TIME / (CHUNK_STEPS * PACKING_DT_FRACTION * scene.collision_time))
-        for chunk in range(1, max_chunks + 1):
-            lmp.command(f"run {CHUNK_STEPS}")
-            pxx, pyy = lmp.extract_variable("Pxx"), lmp.extract_variable("Pyy")
-            ke = lmp.extract_variable("ke_per_grain")
-            if not all(map(math.isfinite, (pxx, pyy, ke))):
-                raise SimulationError(f"packing: compression blew up (Pxx={pxx}, Pyy={pyy})")
-            pressure_ok = all(abs(p / scene.pressure - 1) < PRESSURE_TOLERANCE for p in (pxx, pyy))
-            if pressure_ok and ke < REST_KINETIC_ENERGY * scene.pressure:
-                break
-        else:
-            raise SimulationError(
-                f"packing: not settled after {max_chunks * CHUNK_STEPS} steps "
-                f"(Pxx={pxx:.3f}, Pyy={pyy:.3f}, ke/grain={ke:.2e})"
-            )
+        with StopRequest() as stop:
+            pressures = _compress_chunks(lmp, scene, max_chunks, stop)
         lmp.command("velocity all set 0.0 0.0 0.0")
         lmp.command(f"write_data {PACKING_DATA} nocoeff")
         return {
             "phi": lmp.extract_variable("phi"),
             "box": (lmp.get_thermo("lx"), lmp.get_thermo("ly")),
-            "pressure_xx": pxx,
-            "pressure_yy": pyy,
-            "steps": chunk * CHUNK_STEPS,
+            **pressures,
         }
     finally:
         os.chdir(cwd)
         lmp.close()
+
+
+def _compress_chunks(lmp, scene: PlaneShear, max_chunks: int, stop: StopRequest) -> dict:
+    """Run the compression chunk by chunk until the pressure holds and the grains rest; stop
+    between chunks on STOP_SIGNAL (the packing is left unfinished, nothing to resume)."""
+    for chunk in range(1, max_chunks + 1):
+        lmp.command(f"run {CHUNK_STEPS}")
+        if stop.received:
+            raise RunStopped(f"{STOP_SIGNAL.name} received while preparing the packing (step "
+                             f"{chunk * CHUNK_STEPS}); nothing was run yet, so run the command again")
+        pxx, pyy = lmp.extract_variable("Pxx"), lmp.extract_variable("Pyy")
+        ke = lmp.extract_variable("ke_per_grain")
+        if not all(map(math.isfinite, (pxx, pyy, ke))):
+            raise SimulationError(f"packing: compression blew up (Pxx={pxx}, Pyy={pyy})")
+        pressure_ok = all(abs(p / scene.pressure - 1) < PRESSURE_TOLERANCE for p in (pxx, pyy))
+        if pressure_ok and ke < REST_KINETIC_ENERGY * scene.pressure:
+            return {"pressure_xx": pxx, "pressure_yy": pyy, "steps": chunk * CHUNK_STEPS}
+    raise SimulationError(
+        f"packing: not settled after {max_chunks * CHUNK_STEPS} steps "
+        f"(Pxx={pxx:.3f}, Pyy={pyy:.3f}, ke/grain={ke:.2e})"
+    )
 
 
 def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bool = False) -> Packing:

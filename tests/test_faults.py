@@ -244,3 +244,33 @@ def test_damaged_cache_entries_are_rebuilt_with_a_warning(tmp_path, capfd):
     stale.mkdir()
     damaged_then_rebuilt(lambda: (entry / "packing.data").write_text("1 atoms\n"), "not the file recorded")
     assert not stale.exists()
+
+
+# ---- a moved study ----------------------------------------------------------------------
+def test_a_moved_study_still_knows_its_finished_jobs(tmp_path):
+    from lmpgran.study import job_states, load_study, open_study, write_manifest
+
+    path = tmp_path / "s.toml"
+    path.write_text('[study]\nname = "moved"\n[scene]\ngrains = 200\n[sweep]\ninertial_number = [0.1, 0.05]\n')
+    study = load_study(path, root=tmp_path / "old")
+    done = study.jobs[0]
+    done.directory.mkdir(parents=True)
+    done.rundir.write_record({"status": "complete"})
+    write_manifest(study, study.root / "submissions" / "1" / "jobs.json")
+    (tmp_path / "old").rename(tmp_path / "new")
+    moved = open_study(tmp_path / "new" / "submissions" / "1" / "jobs.json")
+    assert moved.root == (tmp_path / "new").resolve()
+    states = job_states(moved)
+    assert states[done.key].state == "done" and states[study.jobs[1].key].state == "pending"
+
+
+def test_sigusr1_during_packing_stops_in_one_line_leaving_nothing(tmp_path):
+    cache, workdir = tmp_path / "cache", tmp_path / "r"
+    proc = cli("run", "plane-shear", "--grains", "2000", "--seed", "8", "--out", workdir, "--no-progress",
+               env={**os.environ, "LMPGRAN_CACHE": str(cache)})
+    wait_for(lambda: list(cache.glob("packings/.*-*/log.lammps")))  # the compression runs
+    proc.send_signal(signal.SIGUSR1)
+    status, line = one_line(proc)
+    assert status == 75 and "SIGUSR1 received while preparing the packing" in line
+    assert not workdir.exists()  # nothing was run: no directory to mistake for a run
+    assert [p.name for p in (cache / "packings").iterdir()] == [f".{packing_key(PlaneShear(grains=2000, seed=8))}.lock"]
