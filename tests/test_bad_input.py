@@ -119,6 +119,10 @@ def test_the_catalogue_spans_every_interface():
 # argv, text the error line must hold, environment: '@' is the case's directory).
 DEGENERATE_DUMP = (DUMP_HEADER + "ITEM: ATOMS id type x y z vx vy vz radius\n"
                    + "".join(f"{i} 1 {i} {i} 0 0 0 0 0.5\n" for i in (1, 2, 3)))
+#: Sixty grains at one point of a wide box: Qhull cannot triangulate them.
+ONE_POINT_DUMP = (DUMP_HEADER.replace("\n3\n", "\n60\n").replace("0 10\n0 10", "0 61\n0 10")
+                  + "ITEM: ATOMS id type x y z vx vy vz radius\n"
+                  + "".join(f"{i} 1 5 5 0 0 0 0 0.5\n" for i in range(1, 61)))
 RUN = ["run", "plane-shear", "--out", "out/r"]
 SUBMIT = ["study", "submit", "in/st.toml", "--root", "out/s", "--dry-run"]
 MORE_CASES = [
@@ -191,6 +195,8 @@ MORE_CASES = [
      ["analyze", "in/d.lammpstrj", "--stop", "0", "--out", "out/a"], "--stop", {}),
     ("analyze-degenerate", {"d.lammpstrj": DEGENERATE_DUMP}, ["analyze", "in/d.lammpstrj", "--out", "out/a", "--quiet"],
      "box", {}),
+    ("analyze-qhull-error", {"d.lammpstrj": ONE_POINT_DUMP}, ["analyze", "in/d.lammpstrj", "--out", "out/a", "--quiet"],
+     "positions: degenerate", {}),
     ("analyze-format", {"d.lammpstrj": DUMP_HEADER}, ["analyze", "in/d.lammpstrj", "--format", "xlsx", "--out", "out/a"],
      "--format", {}),
     # models
@@ -260,4 +266,4 @@ def test_the_catalogue_holds_every_class_of_issue_12():
 
 
 #: The whole catalogue, as the README's reliability section counts it.
-CATALOGUE_SIZE = 121
+CATALOGUE_SIZE = 122

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.mdamath import triclinic_vectors
-from scipy.spatial import Delaunay
+from scipy.spatial import Delaunay, QhullError
 
 from ..errors import InputError
 from ..io import POSITIONS, VELOCITIES
@@ -71,7 +71,11 @@ class Triangulation:
         padding = min(PADDING_SPACINGS * spacing, limit)
         while True:
             self._pad(r, v, padding)
-            self._delaunay = Delaunay(self.points)
+            try:
+                self._delaunay = Delaunay(self.points)
+            except QhullError as exc:  # every grain on one line or at one point
+                raise InputError("positions: degenerate, no triangulation of this frame is possible "
+                                 f"(Qhull: {str(exc).strip().splitlines()[0]})") from None
             if self._star_is_periodic(padding):
                 break
             if padding >= limit:
