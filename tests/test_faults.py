@@ -274,3 +274,16 @@ def test_sigusr1_during_packing_stops_in_one_line_leaving_nothing(tmp_path):
     assert status == 75 and "SIGUSR1 received while preparing the packing" in line
     assert not workdir.exists()  # nothing was run: no directory to mistake for a run
     assert [p.name for p in (cache / "packings").iterdir()] == [f".{packing_key(PlaneShear(grains=2000, seed=8))}.lock"]
+
+
+def test_a_corrupt_analysis_record_counts_as_not_done(tmp_path):
+    from lmpgran.study import load_study
+    from lmpgran.study.state import analysis_complete
+
+    path = tmp_path / "s.toml"
+    path.write_text('[study]\nname = "a"\n[scene]\ngrains = 200\n[sweep]\ninertial_number = [0.1]\n')
+    job = load_study(path, root=tmp_path / "root").jobs[0]
+    job.rundir.analysis_dir.mkdir(parents=True)
+    for step in job.steps:
+        job.rundir.analysis_file(step).write_text("{")  # cut short by a full disk
+    assert job.steps and not analysis_complete(job)  # so `study analyze` redoes it

@@ -14,7 +14,7 @@ from ..engine import CHECKPOINT_SECONDS, resume, run
 from ..identity import scene_key
 from ..errors import InputError
 from ..presets import PRESETS, preset
-from ..rundir import SCENE_FILE
+from ..rundir import SCENE_FILE, RunDir
 from . import add_ranks, output_path
 from ..scenes import Material, PlaneShear, Scene, load_scene
 from ..study.cost import check_size
@@ -202,7 +202,8 @@ def _deck(args) -> int:
         return 0
     check_size(scene, large=args.large)
     workdir = args.out or default_run_directory(scene)
-    prepare_run_directory(scene, workdir)
+    with RunDir(workdir).lock():  # never into a directory that a run is writing
+        prepare_run_directory(scene, workdir)
     print(f"wrote {workdir}/deck.lmp (run it there with: lmp -in deck.lmp)")
     return 0
 

@@ -19,7 +19,7 @@ def analyze_job(job: Job, *, redo: bool = False) -> dict[str, dict]:
     job.rundir.analysis_dir.mkdir(exist_ok=True)
     for step in job.steps:
         path = job.rundir.analysis_file(step)
-        if redo or not path.exists():
+        if redo or not isinstance(read_json(path), dict):  # absent or unreadable: (re)done
             write_json(path, step_function(step)(job))
     return analysis_results(job)
 

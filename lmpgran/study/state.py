@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from .points import Job, Study
 from .. import lifeline
+from ..rundir import read_json
 from .schedulers import scheduler_alive
 
 
@@ -22,7 +23,7 @@ def run_complete(job: Job) -> bool:
 
 
 def analysis_complete(job: Job) -> bool:
-    return all(job.rundir.analysis_file(step).exists() for step in job.steps)
+    return all(isinstance(read_json(job.rundir.analysis_file(step)), dict) for step in job.steps)
 
 
 @dataclass(frozen=True)
