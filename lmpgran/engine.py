@@ -80,8 +80,6 @@ def refuse_existing_run(workdir: str | Path) -> None:
     """An InputError if ``workdir`` holds a run, finished or not (starting afresh there would
     lose it, and its stale checkpoints could mix into a later resume)."""
     rundir = RunDir(workdir)
-    if rundir.path.exists() and not rundir.path.is_dir():
-        raise InputError(f"workdir: {rundir.path} is a file, not a directory")
     if rundir.holds_run():
         raise InputError(f"workdir: {rundir.path} already holds a run; use resume or a new directory")
     if rundir.checkpoints():

@@ -209,6 +209,8 @@ class RunDir:
         """Create the directory (and its parents) for the block; if the block fails before it
         wrote anything there but the lock file, remove what this created: a refused command
         leaves nothing behind."""
+        if self.path.exists() and not self.path.is_dir():
+            raise InputError(f"{what}: {self.path} is a file, not a directory")
         missing = [p for p in (self.path, *self.path.parents) if not p.exists()]
         try:
             self.path.mkdir(parents=True, exist_ok=True)
