@@ -7,7 +7,8 @@ A child (mpirun, or a study pool worker) starts in its own process group with a 
 signal (``prctl(PR_SET_DEATHSIG)``), and every process lmpgran runs in it (each MPI rank,
 each pool worker) watches the pid of the lmpgran that launched it: when that process is gone,
 by any signal including SIGKILL, the watch kills its whole group. mpirun (MPICH hydra) starts
-its ranks itself, beyond the reach of a death signal; the watch in each rank reaches them.
+its ranks itself, each in a group of its own, beyond the reach of mpirun's death signal; the
+watch in each rank reaches them.
 """
 from __future__ import annotations
 
@@ -74,7 +75,9 @@ def watch_launcher(pid: int | None = None, launcher_group: int | None = None, *,
         pid, launcher_group = int(named), int(os.environ.get(LAUNCHER_GROUP_ENV, "-1"))
     if new_group:
         os.setpgid(0, 0)
-    _set_death_signal()  # for a direct child; a grandchild (an MPI rank) relies on the watch
+    else:  # an MPI rank: dies with its hydra proxy too (a pool worker may be spawned from a
+        # thread that ends before it, which would fire the death signal early)
+        _set_death_signal()
 
     def watch():
         while alive(pid):
