@@ -128,22 +128,24 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
     lammps = lammps_module()
     lmp = lammps.lammps(cmdargs=["-log", str(workdir / LOG_FILE), "-screen", "none", "-nocite"])
     cwd = os.getcwd()
-    try:
-        os.chdir(workdir)
-        lmp.commands_string(deck)
-        max_chunks = math.ceil(MAX_TIME / (CHUNK_STEPS * PACKING_DT_FRACTION * scene.collision_time))
-        with StopRequest() as stop:
+    # Right after LAMMPS (and MPI, whose start-up installs a SIGUSR1 handler that would
+    # swallow the signal) has started, so that the stop request is ours.
+    with StopRequest() as stop:
+        try:
+            os.chdir(workdir)
+            lmp.commands_string(deck)
+            max_chunks = math.ceil(MAX_TIME / (CHUNK_STEPS * PACKING_DT_FRACTION * scene.collision_time))
             pressures = _compress_chunks(lmp, scene, max_chunks, stop)
-        lmp.command("velocity all set 0.0 0.0 0.0")
-        lmp.command(f"write_data {PACKING_DATA} nocoeff")
-        return {
-            "phi": lmp.extract_variable("phi"),
-            "box": (lmp.get_thermo("lx"), lmp.get_thermo("ly")),
-            **pressures,
-        }
-    finally:
-        os.chdir(cwd)
-        lmp.close()
+            lmp.command("velocity all set 0.0 0.0 0.0")
+            lmp.command(f"write_data {PACKING_DATA} nocoeff")
+            return {
+                "phi": lmp.extract_variable("phi"),
+                "box": (lmp.get_thermo("lx"), lmp.get_thermo("ly")),
+                **pressures,
+            }
+        finally:
+            os.chdir(cwd)
+            lmp.close()
 
 
 def _compress_chunks(lmp, scene: PlaneShear, max_chunks: int, stop: StopRequest) -> dict:

@@ -268,7 +268,11 @@ def test_sigusr1_during_packing_stops_in_one_line_leaving_nothing(tmp_path):
     cache, workdir = tmp_path / "cache", tmp_path / "r"
     proc = cli("run", "plane-shear", "--grains", "2000", "--seed", "8", "--out", workdir, "--no-progress",
                env={**os.environ, "LMPGRAN_CACHE": str(cache)})
-    wait_for(lambda: list(cache.glob("packings/.*-*/log.lammps")))  # the compression runs
+    def compressing():
+        logs = list(cache.glob("packings/.*-*/log.lammps"))
+        return logs and "Step" in logs[0].read_text()
+
+    wait_for(compressing)
     proc.send_signal(signal.SIGUSR1)
     status, line = one_line(proc)
     assert status == 75 and "SIGUSR1 received while preparing the packing" in line
