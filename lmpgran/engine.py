@@ -429,6 +429,8 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
     With ``resume``, an unfinished run continues from its last checkpoint (a finished one is
     returned as it is). Checkpoints are written on the scene's interval and every
     ``checkpoint_seconds`` of wall time; STOP_SIGNAL writes one and raises RunStopped.
+    The run holds its directory's lock throughout (:meth:`RunDir.lock`): a directory in use by
+    another process is an InputError.
     """
     if not isinstance(ranks, int) or isinstance(ranks, bool) or ranks < 1:
         raise InputError(f"ranks: must be an integer >= 1, got {ranks!r}")
@@ -449,7 +451,7 @@ def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, r
                 cache: Path | None, checkpoint_seconds: float) -> RunResult:
     workdir = rundir.path
     if resume and rundir.holds_run():
-        return result_of(workdir)  # finished while this process waited to look
+        return result_of(workdir)  # finished by the writer that held the lock just before
     if resume and rundir.scene_file.exists():
         if read_scene(workdir) != scene:
             raise InputError(f"workdir: {workdir} holds a different scene; cannot resume it with this one")
