@@ -115,7 +115,7 @@ def test_run_to_precision_stops_within_the_target(tmp_path):
     scene = PlaneShear(strain=1.0, target_error="2%", dump_strain=0.1, **FAST)
     # A checkpoint after every chunk: each on a whole thermo interval, also after the run grew.
     result = run(scene, tmp_path / "r", progress=False, checkpoint_seconds=1e-9)
-    assert all(checkpoint_step(path) % scene.output_every == 0 for path in result.workdir.glob("checkpoint.*"))
+    assert all(checkpoint_step(path) % scene.output_every == 0 for path in result.workdir.glob("checkpoint.*.restart"))
     reached = result.record["precision"]
     # Recomputed from the thermo file alone: within the target, on enough independent samples.
     mu = steady_mu_of(result.workdir, scene.transient_strain)
