@@ -26,11 +26,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import warnings
+import sys
 from pathlib import Path
 
 from lmpgran import Material, PlaneShear, run
-from lmpgran.thermo import steady_state
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_seeds import steady_of  # noqa: E402  (one steady record for both benchmarks)
 
 #: Candidate settings against today's default (pair granular, dt = t_c/50).
 CANDIDATES = {
@@ -45,15 +47,6 @@ PILOT_STRAIN = {0.1: 8.0, 0.01: 3.0}
 TARGET = 0.01
 #: Atom-steps per core-second assumed for the printed estimate (a shared 2-core machine).
 ASSUMED_SPEED = 2.5e6
-
-
-def steady_of(result, scene):
-    """The steady record of a finished run, recomputed from its thermo by the code that writes
-    run.json (so that runs reused from an older lmpgran are analysed as today's would be)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the few-samples warnings of phi and Pxx
-        return steady_state(result.thermo, transient_strain=None, shear_rate=scene.rate,
-                            density=scene.material.density)
 
 
 def main(argv=None) -> None:

@@ -45,7 +45,7 @@ def steady_of(result, scene):
     run.json (so that runs reused from an older lmpgran are analysed as today's would be)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the few-samples warnings of phi and Pxx
-        return steady_state(result.thermo, transient_strain=None, shear_rate=scene.rate,
+        return steady_state(result.thermo, transient_strain=None, shear_rate=scene.shear_rate_value,
                             density=scene.material.density)
 
 

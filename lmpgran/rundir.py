@@ -362,7 +362,7 @@ class RunDir:
     def write_length(self, scene_data: dict, deck_text: str) -> None:
         """Set a run's length: its scene (with a new ``strain`` or ``time``) and its
         standalone deck, both atomically (an extension or a run to a precision)."""
-        write_json(self.scene_file, scene_data)
+        self.write_scene(scene_data)
         write_text(self.deck, deck_text)
 
     def task(self) -> dict | None:
