@@ -294,6 +294,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
         lines += section_finite_size(rheology, sweep)
     rheology_lines, fitted_law = section_rheology(rheology)
     lines += rheology_lines
+    lines += section_contacts(rheology_dirs, figures)
     size_fits = []
     for _, row in sweep.iterrows():
         try:
@@ -535,6 +536,54 @@ def section_rheology(sweep: pd.DataFrame):
         lines += ["", f"The wall flows below are also scored with the law chosen over the range run: "
                       f"{type(fitted_law).__name__}({described})."]
     return lines, fitted_law
+
+
+def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
+    """Per plane-shear run with a contact dump: I and the contact network over its steady
+    snapshots (each ± from lmpgran.stats); and how many runs had no contact dump."""
+    from .analysis.contacts import ContactNetwork
+    from .io import load
+
+    rows, skipped = [], 0
+    for directory in job_dirs:
+        run_dir = RunDir(directory)
+        if not run_dir.contacts.exists():
+            skipped += 1
+            continue
+        record = run_dir.record()
+        universe = load(run_dir.dump)
+        res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
+        row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
+        for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
+                          ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
+            row[key], row[f"{key}_err"] = res[name].mean, res[name].error
+        row["n_eff"] = res["Z"].n_eff
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
+
+
+def section_contacts(job_dirs: list[Path], figures: Path) -> list[str]:
+    from .analysis import figures as analysis_figures
+
+    table, skipped = contact_network_against_I(job_dirs)
+    lines = ["", "## Contact network against I", "",
+             "In the literature on 2D frictional discs, Z falls with I towards ≈ 3 in the slow limit and the "
+             "fabric anisotropy grows with I; the table says how far these runs resolve that. Z counts the "
+             "contacts per grain, Z without rattlers after removing grains with < 2 contacts (iteratively), "
+             "a is the fabric anisotropy along θ_F, ⟨f⟩ the mean normal force (P d); each ± is one standard "
+             "error over the steady snapshots from lmpgran.stats, n_eff that of Z."]
+    if skipped:
+        lines += ["", f"{skipped} of the {len(job_dirs)} μ(I) runs wrote no contact dump (no contact_strain) "
+                      "and are left out."]
+    if table.empty:
+        return lines
+    analysis_figures.contacts_vs_inertial_number(table, figures / "contacts_vs_I.png")
+    shown = pd.DataFrame({"I": table["I"], "snapshots": table["frames"]})
+    for key in ("Z", "Z_nr", "rattlers", "a", "θ_F (°)", "⟨f⟩"):
+        shown[key] = [_estimate(v, e) for v, e in zip(table[key], table[f"{key}_err"])]
+    shown["n_eff"] = table["n_eff"]
+    return lines + ["", _table(shown.rename(columns={"Z_nr": "Z without rattlers", "rattlers": "rattler fraction"}), ".3g"),
+                    "", "![Z and a against I](figures/contacts_vs_I.png)"]
 
 
 def cutoff_scaling(sweep: pd.DataFrame, size_fits: list):

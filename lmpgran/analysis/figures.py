@@ -140,6 +140,24 @@ def length_vs_inertial_number(inertial_numbers, series, path=None, diameter=1.0)
     return _save(fig, path)
 
 
+def contacts_vs_inertial_number(table, path=None) -> Figure:
+    """Z, Z without rattlers and the fabric anisotropy a against I (log I), with error bars.
+
+    ``table``: columns I, Z, Z_err, Z_nr, Z_nr_err, a, a_err (one row per run).
+    """
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for column, label, marker in (("Z", "Z", "o"), ("Z_nr", "Z without rattlers", "s")):
+        left.errorbar(table["I"], table[column], yerr=table[f"{column}_err"], fmt=marker, capsize=3, label=label)
+    left.set_ylabel("coordination number")
+    left.legend()
+    right.errorbar(table["I"], table["a"], yerr=table["a_err"], fmt="o", capsize=3, color="C2")
+    right.set_ylabel("fabric anisotropy a")
+    for ax in (left, right):
+        ax.set_xscale("log")
+        ax.set_xlabel("inertial number I")
+    return _save(fig, path)
+
+
 def _save(fig: Figure, path) -> Figure:
     """Write ``fig`` to ``path`` (if given) and let pyplot forget it; return it."""
     if path is not None:
