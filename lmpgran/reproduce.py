@@ -782,15 +782,23 @@ def verdicts(claims: list[Claim], causes: dict[str, str] | None = None) -> pd.Da
     return pd.DataFrame(rows)
 
 
+#: Fewer runs than this give no error bar over runs: a spread of two values says nothing.
+MIN_RUNS = 3
+
+
 def mean_over_runs(values) -> tuple[float, float]:
-    """Mean of independent per-run values and its standard error (lmpgran.stats; nan from one run)."""
+    """Mean of independent per-run values and its standard error (lmpgran.stats), widened by
+    t(0.975, n−1)/1.96 so that the verdicts' 2σ is a 95 % interval for these few runs; with
+    fewer than MIN_RUNS runs the error is nan and the claim stays unresolved."""
+    from scipy.stats import norm, t
+
     from .stats import estimate
 
     values = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
-    if len(values) < 2:
-        return (float(values[0]) if len(values) else float("nan")), float("nan")
+    if len(values) < MIN_RUNS:
+        return (float(values.mean()) if len(values) else float("nan")), float("nan")
     e = estimate(values, warn=False)
-    return e.mean, e.error
+    return e.mean, e.error * float(t.ppf(0.975, len(values) - 1) / norm.ppf(0.975))
 
 
 def ranking_claims(comparisons) -> list[Claim]:
@@ -865,7 +873,7 @@ def read_causes(out: Path) -> dict[str, str]:
 def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
     return ["", "## Verdicts", "",
             "Each of the paper's claims against ours: agree or disagree at 2σ of our error bar ('>': ours must "
-            "exceed the paper's value by 2σ; 'unresolved': neither). Ranking rows are means over the wall runs of "
+            "exceed the paper's value by 2σ; 'unresolved': neither, or fewer than 3 runs to give an error bar over runs). Ranking rows are means over the wall runs of "
             "the difference of two models' log errors in one region; error bars over runs from lmpgran.stats. "
             f"A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
             _table(verdicts(claims, causes), ".2g")]
