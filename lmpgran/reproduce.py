@@ -623,10 +623,8 @@ def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, alpha_grain) -> 
 
 
 def section_numbers(fit, scaling: dict, comparisons, plan: Plan) -> list[str]:
-    ratios = np.array([c.mean_xi / c.mean_ell for _, c in comparisons
-                       if c.mean_xi and c.mean_ell and np.isfinite(c.mean_xi)])
-    ratio = (float(ratios.mean()), float(ratios.std(ddof=1) / math.sqrt(len(ratios)))) if len(ratios) > 1 \
-        else (float(ratios[0]) if len(ratios) else float("nan"), float("nan"))
+    ratio = mean_over_runs([c.mean_xi / c.mean_ell for _, c in comparisons
+                            if c.mean_xi and c.mean_ell and np.isfinite(c.mean_xi)])
     alpha = scaling["grain"]
     rows = [
         ("μ0", PAPER["mu0"], fit.mu0, fit.mu0_err),
