@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 from pathlib import Path
 
 from lmpgran import Material, PlaneShear, run

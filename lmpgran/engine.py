@@ -52,7 +52,6 @@ from .outputs import RunResult, finish, result_of
 from .precision import lengthened, next_strain
 from .profiles import truncate_strips
 from .recipes import recipe_for
-from .identity import scene_key
 from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, ExecutionClock, RunDir, promote,
                      read_json, read_scene, write_json)
 from .scenes import Scene

@@ -130,8 +130,6 @@ def profile_run(plan: Plan, out: Path, *, progress: bool):
 
 def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     """Per plane-shear run: I, mu, phi (with errors) and the jammed-cluster lengths."""
-    import json
-
     from .analysis.clusters import JammedClusters, mean_length_estimate
     from .io import load
 

@@ -1,7 +1,6 @@
 """Thermo output of a run: reading ``thermo.dat`` and its steady-state estimates."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

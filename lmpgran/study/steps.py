@@ -30,8 +30,6 @@ def cluster_length(job: Job) -> dict:
     Plane shear only: the paper measures cluster sizes there (the wall flows' l comes from the
     models), so other scenes give no columns.
     """
-    import numpy as np
-
     from ..analysis.clusters import JammedClusters, mean_length_estimate
     from ..io import load
     from ..outputs import steady_frames
