@@ -34,8 +34,9 @@ def test_medium_plane_shear_sweep_spans_the_paper_range(medium):
     I = sorted(job.scene.inertial_number_value for job in sweep)
     assert len(set(I)) >= 7 and I[0] <= 1e-3 and I[-1] >= 0.1
     assert all(1000 <= job.scene.grains <= 2500 for job in sweep)
-    # Every run records at least 2 strains past its transient (the precision of mu).
-    assert all(job.scene.strain - job.scene.transient_strain >= 2 for job in sweep)
+    # Every run goes to a precision target on mu, and may record 3 strains past its transient.
+    assert all(job.scene.target_error is not None and job.scene.target_error <= 0.01 for job in sweep)
+    assert all(job.scene.max_strain - job.scene.transient_strain >= 3 for job in sweep)
 
 
 def test_medium_cluster_runs_are_large_at_low_I(medium):

@@ -35,10 +35,13 @@ def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM
 
 
 def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
-    """Predicted atom-steps and core-hours of one job from its scene size and run length."""
-    atoms = recipe_for(job.scene).atoms(job.scene)
-    atom_steps = atoms * job.scene.steps
-    out = {"label": job.label, "grains": atoms, "steps": job.scene.steps,
+    """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
+    to a precision: its ``max_strain``, the most it may run)."""
+    scene = job.scene
+    atoms = recipe_for(scene).atoms(scene)
+    steps = scene.steps_for(scene.max_strain) if getattr(scene, "target_error", None) else scene.steps
+    atom_steps = atoms * steps
+    out = {"label": job.label, "grains": atoms, "steps": steps,
            "atom_steps": atom_steps, "core_hours": atom_steps / rate / 3600.0}
     record = job.rundir.record()
     if job.rundir.is_complete():
