@@ -24,6 +24,7 @@ _EXPORTS = {
     "LammpsError": "errors",
     "RunStopped": "errors",
     "Material": "scenes",
+    "Numerics": "scenes",
     "PlaneShear": "scenes",
     "render_deck": "decks",
     "run": "engine",

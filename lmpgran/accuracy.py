@@ -11,12 +11,13 @@ reused (``run(..., resume=True)``), so a study interrupted half-way continues wh
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from . import lifeline
 from .engine import run
 from .outputs import RunResult
 from .rundir import atomic
@@ -26,16 +27,32 @@ from .stats import estimate
 
 @dataclass(frozen=True)
 class AccuracyPreset:
-    """Sizes of the accuracy studies. ``quick`` fits a 2-core machine in minutes."""
+    """Sizes of the accuracy studies. ``quick`` fits a 2-core machine in minutes.
+
+    Per inertial number (a dict, or one value for all): ``timestep_fractions`` and the
+    ``reference_fraction`` they are compared with; ``strain`` the run length, or with
+    ``target_error`` the first length tried of a run to that relative error of mu (lmpgran.
+    precision), capped at ``max_strain`` (``row_targets``: looser targets of single rows).
+    ``contact_fractions``: the timesteps at which
+    `gran/hooke/history` is run against `pair granular` at the default timestep.
+    """
 
     grains: int
-    timestep_fractions: tuple[float, ...]
-    reference_fraction: float
+    timestep_fractions: tuple[float, ...] | dict
+    reference_fraction: float | dict
     inertial_numbers: tuple[float, ...]
     strain: dict  # inertial number -> strain
     sizes: tuple[int, ...]
     size_strain: float
-    contact_strain: float
+    contact_fractions: tuple[float, ...] = (PlaneShear.dt_fraction,)
+    target_error: dict | None = None
+    max_strain: dict | None = None
+    #: (I, dt_fraction) -> a looser target for the costliest rows.
+    row_targets: dict = field(default_factory=dict)
+
+
+def _at(value, inertial: float):
+    return value[inertial] if isinstance(value, dict) else value
 
 
 QUICK = AccuracyPreset(
@@ -46,7 +63,6 @@ QUICK = AccuracyPreset(
     strain={0.1: 4.0, 0.01: 2.0},
     sizes=(900, 2500, 10_000),
     size_strain=3.0,
-    contact_strain=4.0,
 )
 FULL = AccuracyPreset(
     grains=2500,
@@ -56,33 +72,73 @@ FULL = AccuracyPreset(
     strain={0.1: 20.0, 0.01: 10.0},
     sizes=(900, 2500, 10_000),
     size_strain=20.0,
-    contact_strain=20.0,
+)
+#: Every shift resolved to <= 0.5 % (one sigma) in mu: each run goes to a relative error of
+#: 0.25 % (I = 0.1) or 0.35 % (I = 0.01), so that the error of a difference of two is at most
+#: 0.35-0.5 %. Sized to about 1.1 core-hours: at I = 0.01 the reference is today's t_c/50, and
+#: t_c/100 runs to 0.7 % only (at 0.35 % it alone would cost 0.6 core-hours); the timestep's
+#: convergence to t_c/200 is resolved at I = 0.1, where collisions are the most violent.
+MEDIUM = AccuracyPreset(
+    grains=1000,
+    timestep_fractions={0.1: (1 / 10, 1 / 20, 1 / 50, 1 / 200), 0.01: (1 / 10, 1 / 20, 1 / 100)},
+    reference_fraction={0.1: 1 / 100, 0.01: 1 / 50},
+    inertial_numbers=(0.1, 0.01),
+    strain={0.1: 10.0, 0.01: 10.0},
+    sizes=(900, 2500, 10_000),
+    size_strain=3.0,
+    contact_fractions=(1 / 50, 1 / 20),
+    target_error={0.1: 0.0025, 0.01: 0.0035},
+    max_strain={0.1: 120.0, 0.01: 60.0},
+    # The costliest rows resolve their shift to about 0.6-0.8 % instead.
+    row_targets={(0.1, 1 / 200): 0.005, (0.01, 1 / 100): 0.007},
 )
 
 
 def _row(result: RunResult, **knob) -> dict:
     rec = result.record
+    strain = float(result.thermo["strain"].iloc[-1])
     return {
         **knob,
         "atom_steps": rec["steps_run"] * rec["scene"]["grains"],
         "wall_s": rec["wall_seconds"],
+        "strain": strain,
+        # Cost per unit strain: comparable between runs of different lengths (precision runs).
+        "core_s_per_strain": rec.get("provenance", {}).get("core_seconds", rec["wall_seconds"]) / strain,
         "mu": result.mu.mean,
         "mu_err": result.mu.error,
+        "mu_n_eff": result.mu.n_eff,
         "phi": result.phi.mean,
         "phi_err": result.phi.error,
     }
 
 
 def _compare(table: pd.DataFrame, reference: pd.Series) -> pd.DataFrame:
-    """Add shifts from the reference row and whether they exceed twice the combined error."""
+    """Add shifts from the reference row, their error, and whether they exceed twice it."""
     table = table.copy()
+    is_reference = table["reference"].astype(bool)
     for q in ("mu", "phi"):
         shift = table[q] - reference[q]
-        sigma = np.hypot(table[f"{q}_err"], reference[f"{q}_err"])
+        sigma = np.hypot(table[f"{q}_err"], reference[f"{q}_err"]).where(~is_reference, 0.0)
         table[f"d{q}_rel"] = shift / reference[q]
+        table[f"d{q}_rel_err"] = sigma / abs(reference[q])
         table[f"d{q}_significant"] = np.abs(shift) > 2 * sigma
-    table["cost_ratio"] = table["atom_steps"] / reference["atom_steps"]
+    table["cost_ratio"] = table["core_s_per_strain"] / reference["core_s_per_strain"]
     return table
+
+
+def knob_run(out: Path, preset: AccuracyPreset, inertial: float, fraction: float, law: str = "granular", *,
+             ranks: int = 1, progress: bool = False) -> RunResult:
+    """One plane shear of the accuracy studies: its directory names its I, contact law and
+    timestep, so the timestep and contact-law studies share the runs they have in common."""
+    strain = preset.strain[inertial]
+    precision = {}
+    if preset.target_error is not None:
+        target = preset.row_targets.get((inertial, fraction), preset.target_error[inertial])
+        precision = dict(target_error=target, max_strain=preset.max_strain[inertial])
+    scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain, dt_fraction=fraction,
+                       checkpoint_strain=strain, material=Material(contact_law=law), **precision)
+    name = f"I{inertial:g}-{law.replace('/', '-')}-tc{1 / fraction:.0f}"
+    return run(scene, out / name, resume=True, ranks=ranks, progress=progress)
 
 
 def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
@@ -90,15 +146,10 @@ def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
     """Steady mu and phi against the timestep (fraction of the collision time), per I."""
     rows = []
     for inertial in preset.inertial_numbers:
-        strain = preset.strain[inertial]
-        for fraction in (*preset.timestep_fractions, preset.reference_fraction):
-            scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
-                               dt_fraction=fraction,
-                               checkpoint_strain=strain)
-            result = run(scene, out / f"timestep-I{inertial:g}-tc{1 / fraction:.0f}", resume=True,
-                         ranks=ranks, progress=progress)
-            rows.append(_row(result, I=inertial, dt_fraction=fraction,
-                             reference=fraction == preset.reference_fraction))
+        reference = _at(preset.reference_fraction, inertial)
+        for fraction in (*_at(preset.timestep_fractions, inertial), reference):
+            result = knob_run(out, preset, inertial, fraction, ranks=ranks, progress=progress)
+            rows.append(_row(result, I=inertial, dt_fraction=fraction, reference=fraction == reference))
     table = pd.DataFrame(rows)
     parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
     return pd.concat(parts, ignore_index=True)
@@ -106,17 +157,16 @@ def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
 
 def contact_law_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
                       progress: bool = False) -> pd.DataFrame:
-    """`pair granular` (exact e for every pair) against `gran/hooke/history` (mass-scaled damping)."""
+    """`pair granular` (exact e for every pair) at the default timestep against
+    `gran/hooke/history` (mass-scaled damping) at each of ``contact_fractions``."""
     rows = []
+    default = PlaneShear.dt_fraction
     for inertial in preset.inertial_numbers:
-        strain = preset.contact_strain if inertial >= 0.05 else preset.strain[inertial]
-        for law in ("granular", "hooke/history"):
-            scene = PlaneShear(grains=preset.grains, inertial_number=inertial, strain=strain,
-                               checkpoint_strain=strain,
-                               material=Material(contact_law=law))
-            result = run(scene, out / f"contact-I{inertial:g}-{law.replace('/', '-')}", resume=True,
-                         ranks=ranks, progress=progress)
-            rows.append(_row(result, I=inertial, contact_law=law, reference=law == "granular"))
+        settings = [("granular", default)] + [("hooke/history", f) for f in preset.contact_fractions]
+        for law, fraction in settings:
+            result = knob_run(out, preset, inertial, fraction, law, ranks=ranks, progress=progress)
+            rows.append(_row(result, I=inertial, contact_law=law, dt_fraction=fraction,
+                             reference=law == "granular"))
     table = pd.DataFrame(rows)
     parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
     return pd.concat(parts, ignore_index=True)
@@ -179,24 +229,55 @@ def snapshot_study(lengths, steps=(8, 4, 2, 1), per: str = "grain") -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def cheapest_within(table: pd.DataFrame, knob: str, tolerance: float, quantity: str = "mu") -> dict:
-    """The cheapest setting whose shift of ``quantity`` stays within ``tolerance`` (relative).
+def cheapest_within(table: pd.DataFrame, knob: str, tolerance: float, quantities=("mu", "phi")) -> dict:
+    """The cheapest setting proven within ``tolerance`` (relative) of the reference row.
 
-    A shift smaller than the run's own error bar cannot be told from zero: those settings are
-    reported as 'within tolerance at the resolution of this study' and flagged unresolved.
+    Proven: for every quantity the shift's 2-sigma bound, |shift| + 2 sigma, is at most the
+    tolerance (the reference itself always is). When a cheaper setting is not proven, its
+    shift is given as measured, with the error bar that kept it from being proven.
     """
-    rel = table[f"d{quantity}_rel"].abs()
-    resolution = (table[f"{quantity}_err"] / table[quantity]).max()
-    ok = table[(rel <= tolerance) | ~table[f"d{quantity}_significant"]]
-    best = ok.sort_values("atom_steps").iloc[0]
-    return {
-        "knob": knob,
-        "setting": best[knob],
-        "shift": float(best[f"d{quantity}_rel"]),
-        "tolerance": tolerance,
-        "resolved": bool(resolution <= tolerance),
-        "resolution": float(resolution),
-    }
+    table = table.assign(
+        proven=np.all([table[f"d{q}_rel"].abs() + 2 * table[f"d{q}_rel_err"] <= tolerance for q in quantities], axis=0))
+    best = table[table["proven"]].sort_values("cost_ratio").iloc[0]
+    cheapest = table.sort_values("cost_ratio").iloc[0]
+    out = {"knob": knob, "setting": best[knob], "cost_ratio": float(best["cost_ratio"]), "tolerance": tolerance}
+    for q in quantities:
+        out[f"d{q}"] = f"{100 * best[f'd{q}_rel']:+.2f} ± {100 * best[f'd{q}_rel_err']:.2f} %"
+    if cheapest[knob] != best[knob]:
+        out["cheapest_unproven"] = (f"{cheapest[knob]}: dmu {100 * cheapest['dmu_rel']:+.2f} ± "
+                                    f"{100 * cheapest['dmu_rel_err']:.2f} %, cost {cheapest['cost_ratio']:.2f}x")
+    else:
+        out["cheapest_unproven"] = ""
+    return out
+
+
+def cost_error_figure(tables: dict[str, pd.DataFrame], path: Path, tolerance: float = 0.01) -> Path:
+    """Shift of mu from the reference against the cost per unit strain, one point per setting
+    (timestep and contact law) with its one-sigma error bar; a panel per I."""
+    import matplotlib.pyplot as plt
+
+    inertials = list(dict.fromkeys(tables["timestep"]["I"]))
+    fig, axes = plt.subplots(1, len(inertials), figsize=(4.8 * len(inertials), 4), squeeze=False,
+                             constrained_layout=True)
+    for ax, inertial in zip(axes[0], inertials):
+        ax.axhspan(-100 * tolerance, 100 * tolerance, color="0.9", label=f"±{100 * tolerance:g} %")
+        for name, marker, label in (("timestep", "o", "pair granular, t_c/k"), ("contact_law", "s", "gran/hooke/history")):
+            table = tables[name][tables[name]["I"] == inertial]
+            if name == "contact_law":
+                table = table[table["contact_law"] != "granular"]
+            ax.errorbar(table["cost_ratio"], 100 * table["dmu_rel"], yerr=100 * table["dmu_rel_err"], fmt=marker,
+                        capsize=2, label=label)
+            for _, row in table.iterrows():
+                ax.annotate(format_fraction(row["dt_fraction"]), (row["cost_ratio"], 100 * row["dmu_rel"]),
+                            textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set_xscale("log")
+        ax.set_xlabel("core-seconds per unit strain / reference's")
+        ax.set_ylabel(r"$\Delta\mu/\mu$ from the reference (%)")
+        ax.set_title(f"I = {inertial:g}", loc="left")
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
 
 
 def format_fraction(fraction: float) -> str:
@@ -204,8 +285,8 @@ def format_fraction(fraction: float) -> str:
 
 
 __all__ = [
-    "QUICK", "FULL", "AccuracyPreset", "timestep_study", "contact_law_study", "size_runs", "size_study",
-    "sampling_study", "cheapest_within", "format_fraction",
+    "QUICK", "MEDIUM", "FULL", "AccuracyPreset", "knob_run", "timestep_study", "contact_law_study", "size_runs",
+    "size_study", "sampling_study", "cheapest_within", "recommendations", "cost_error_figure", "format_fraction",
 ]
 
 
@@ -233,15 +314,41 @@ def continuum_grid_study(nodes=(101, 201, 401, 801, 1601, 3201), reference_nodes
     return pd.DataFrame(rows)
 
 
+def knob_settings(preset: AccuracyPreset) -> list[tuple[float, float, str]]:
+    """Every (I, dt_fraction, contact law) the timestep and contact-law studies run, once each."""
+    settings = []
+    for inertial in preset.inertial_numbers:
+        reference = _at(preset.reference_fraction, inertial)
+        settings += [(inertial, f, "granular") for f in (*_at(preset.timestep_fractions, inertial), reference)]
+        settings += [(inertial, PlaneShear.dt_fraction, "granular")]
+        settings += [(inertial, f, "hooke/history") for f in preset.contact_fractions]
+    return list(dict.fromkeys(settings))
+
+
+def _knob_task(out: Path, preset: AccuracyPreset, setting: tuple, ranks: int) -> None:
+    knob_run(out, preset, *setting, ranks=ranks)
+
+
+def run_knobs(out: Path, preset: AccuracyPreset, *, workers: int = 1, ranks: int = 1) -> None:
+    """Run (or resume) every knob run, ``workers`` at a time, costliest first."""
+    settings = sorted(knob_settings(preset), key=lambda s: -(preset.max_strain or preset.strain)[s[0]] / (s[0] * s[1]))
+    with lifeline.worker_pool(workers) as pool:
+        for future in [pool.submit(_knob_task, out, preset, s, ranks) for s in settings]:
+            future.result()
+
+
 def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progress: bool = False,
-            cluster_lengths=None) -> dict[str, pd.DataFrame]:
+            cluster_lengths=None, workers: int = 1) -> dict[str, pd.DataFrame]:
     """Every accuracy study, written as CSV files in ``out``; returns the tables by name.
 
     ``cluster_lengths(result) -> (mean, error, per-frame lengths)`` measures <l> from a run's
     dump (for the finite-size shift and the snapshot study); without it those are left out.
+    With ``workers`` > 1 the knob runs go first, that many at once.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if workers > 1:
+        run_knobs(out / "runs", preset, workers=workers, ranks=ranks)
     tables = {
         "timestep": timestep_study(out / "runs", preset, ranks=ranks, progress=progress),
         "contact_law": contact_law_study(out / "runs", preset, ranks=ranks, progress=progress),
@@ -265,16 +372,20 @@ def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progre
 
 def recommendations(tables: dict[str, pd.DataFrame], mu_tolerance: float = 0.01,
                     model_tolerance: float = 1e-3) -> list[dict]:
-    """The cheapest setting of each knob that keeps its quantity within tolerance."""
+    """The cheapest setting of each knob proven to keep mu and phi within tolerance."""
     out = []
-    for inertial, group in tables["timestep"].groupby("I"):
-        pick = cheapest_within(group[~group["reference"]], "dt_fraction", mu_tolerance)
-        out.append({**pick, "knob": f"timestep at I={inertial:g}", "setting": format_fraction(pick["setting"])})
+    for inertial, group in tables["timestep"].groupby("I", sort=False):
+        pick = cheapest_within(group.assign(setting=group["dt_fraction"].map(format_fraction)), "setting",
+                               mu_tolerance)
+        out.append({**pick, "knob": f"timestep at I={inertial:g}"})
+    for inertial, group in tables["contact_law"].groupby("I", sort=False):
+        settings = [f"{law} at {format_fraction(f)}" for law, f in zip(group["contact_law"], group["dt_fraction"])]
+        pick = cheapest_within(group.assign(setting=settings), "setting", mu_tolerance)
+        out.append({**pick, "knob": f"contact law at I={inertial:g}"})
     grid = tables["continuum_grid"]
     for (geometry, model), group in grid.groupby(["geometry", "model"]):
         ok = group[group["max_rel_error"] <= model_tolerance].sort_values("nodes")
         setting = int(ok["nodes"].iloc[0]) if len(ok) else None
-        out.append({"knob": f"{model} grid ({geometry})", "setting": setting,
-                    "shift": float(ok["max_rel_error"].iloc[0]) if len(ok) else float("nan"),
-                    "tolerance": model_tolerance, "resolved": True, "resolution": 0.0})
+        out.append({"knob": f"{model} grid ({geometry})", "setting": setting, "tolerance": model_tolerance,
+                    "dmu": f"max error {ok['max_rel_error'].iloc[0]:.2g}" if len(ok) else "none within"})
     return out

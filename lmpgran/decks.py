@@ -17,15 +17,15 @@ from . import __version__
 from .errors import InputError
 from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
 from .rundir import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA
-from .scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
+from .scenes import Material, Numerics, PlaneShear, Poiseuille, Scene, ShearWithGravity
 from .walls import wall_layout
 
 #: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
 #: bond property), |x_i - x_j|, x_i - x_j, the normal force and the tangential force on i.
 CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
 
-#: Neighbour skin, in d: larger than the farthest a grain moves between list checks.
-SKIN = 0.3
+#: Neighbour skin of the packing preparation, in d (a run's is its scene's numerics.skin).
+SKIN = Numerics().skin
 #: Pressure control of the isotropic compression that prepares a packing.
 COMPRESS_GAIN = 1.0
 COMPRESS_MAX_RATE = 0.01
@@ -153,7 +153,8 @@ def render_deck(scene: Scene, *, packing: str = PACKING_DATA, restart: str | Non
         steps=scene.steps,
         thermo_every=scene.thermo_every,
         checkpoint_every=scene.checkpoint_every,
-        skin=SKIN,
+        skin=scene.numerics.skin,
+        numerics=scene.numerics,
         fresh=restart is None,
         checkpoint_files=CHECKPOINTS[::-1] if restart == CHECKPOINTS[0] else CHECKPOINTS,
         packing=safe_file_name(packing, "packing"),

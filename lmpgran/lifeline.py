@@ -12,7 +12,9 @@ watch in each rank reaches them.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import functools
 import os
 import signal
 import threading
@@ -110,3 +112,23 @@ class StopRequest:
     def __exit__(self, *exc):
         if self._previous is not None:
             signal.signal(STOP_SIGNAL, self._previous)
+
+
+@contextlib.contextmanager
+def worker_pool(workers: int):
+    """A pool of ``workers`` spawned processes (fresh ones: no LAMMPS or MPI state leaks from
+    one task to the next), each in a group of its own that dies with this process however it
+    ends; an interrupt kills the workers (and their mpirun) at once, not after their task."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    lives_for = functools.partial(watch_launcher, os.getpid(), os.getpgid(0), new_group=True)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=lives_for) as pool:
+        try:
+            yield pool
+        except BaseException:
+            for worker in multiprocessing.active_children():
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(worker.pid, signal.SIGKILL)
+            raise

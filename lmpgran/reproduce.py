@@ -38,7 +38,7 @@ class Plan:
     studies: tuple[str, ...]
     profile_grains: int
     profile_strain: float
-    accuracy: str  # the accuracy preset: "quick" or "full"
+    accuracy: str  # the accuracy preset (lmpgran.accuracy): "quick", "medium" or "full"
     rheology_case: str = "ps"
     cluster_case: str = "ps"
     profile_case: str | None = None  # None: the separate Fig. 1 run of profile_run
@@ -48,7 +48,7 @@ class Plan:
 
 
 QUICK = Plan("quick", ("quick.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick")
-MEDIUM = Plan("medium", ("medium.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick",
+MEDIUM = Plan("medium", ("medium.toml",), profile_grains=1000, profile_strain=3.0, accuracy="medium",
               cluster_case="clusters", profile_case="fig1")
 FULL = Plan("full", ("full.toml",), profile_grains=10_000, profile_strain=50.0, accuracy="full",
             profile_case="fig1")
@@ -324,7 +324,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
               "The fixes and computes of each scene's deck, and the deck section (its comment) that holds them:",
               "", _table(scene_needs())]
     if accuracy:
-        lines += section_accuracy(out / "accuracy", plan)
+        lines += section_accuracy(out / "accuracy", plan, figures)
     # This directory's runs, and the study's wherever its jobs live (a submission's root).
     paths = {p.resolve() for p in [*out.rglob(RUN_RECORD), *(job.rundir.record_file for job in jobs_done)]}
     records = [json.loads(p.read_text()) for p in paths]
@@ -643,32 +643,52 @@ def section_numbers(fit, scaling: dict, comparisons, plan: Plan) -> list[str]:
     return notes
 
 
-def section_accuracy(out: Path, plan: Plan) -> list[str]:
+def section_accuracy(out: Path, plan: Plan, figures: Path | None = None) -> list[str]:
     from . import accuracy
 
-    preset = accuracy.QUICK if plan.accuracy == "quick" else accuracy.FULL
+    preset = {"quick": accuracy.QUICK, "medium": accuracy.MEDIUM, "full": accuracy.FULL}[plan.accuracy]
     tables = accuracy.run_all(out, preset, cluster_lengths=_run_cluster_length)
+    shown = ["setting", "strain", "mu", "mu_err", "mu_n_eff", "phi", "phi_err", "dmu_rel", "dmu_rel_err",
+             "dphi_rel", "dphi_rel_err", "cost_ratio"]
+
+    def knob_table(name: str) -> str:
+        table = tables[name].copy()
+        law = table["contact_law"] + " at " if "contact_law" in table else ""
+        table.insert(0, "setting", law + table["dt_fraction"].map(accuracy.format_fraction))
+        return _table(table[["I", *shown]])
+
     lines = ["", "## Speed against error", "",
-             "Each knob was measured on this machine in one go; shifts are relative to the reference row, "
-             "and 'significant' means larger than twice the combined error bar.", "",
-             "### Timestep (fraction of the smallest pair's collision time)", "", _table(tables["timestep"]),
-             "", "### Contact law", "", _table(tables["contact_law"]),
-             "", "### System size", "", _table(tables["size"]),
-             "", "### Sampling window (one run)", "", _table(tables["sampling"]),
-             "", f"The error bar scales as window^{tables['sampling'].attrs['error_exponent']:.2f}; independent "
-             "blocks give -0.5. A flatter or positive exponent means the blocks of the shorter windows are "
-             "shorter than the correlation strain, so their error bars are underestimates; a drift of μ "
-             "between windows means the run was still approaching steady state.",
-             "", "### Number of snapshots (the largest run's dump)", "",
-             _table(tables["snapshots"]) if "snapshots" in tables else "(no cluster analysis)",
-             "", "### Continuum grid", "", _table(tables["continuum_grid"]), "",
-             "### Cheapest settings within tolerance", ""]
+             "Each knob was measured on this machine; shifts are relative to the reference row (its "
+             "own shift is zero by definition), with the one-sigma error of the difference, and `cost_ratio` "
+             "is core-seconds per unit strain over the reference's."
+             + (f" Every run went to a precision target on μ (relative error {', '.join(f'{100 * v:g} % at I = {k:g}' for k, v in preset.target_error.items())}; "
+                "the costliest rows looser), so that the shifts are resolved to the error given."
+                if preset.target_error else ""), "",
+             "### Timestep (fraction of the smallest pair's collision time)", "", knob_table("timestep"),
+             "", "### Contact law", "", knob_table("contact_law")]
+    if figures is not None:
+        accuracy.cost_error_figure(tables, figures / "accuracy_cost_error.png")
+        lines += ["", "![cost against error](figures/accuracy_cost_error.png)"]
+    lines += ["", "### Deck settings (neighbour skin, newton, atom sorting)", "",
+              "They change only the order of floating-point sums: each reproduces the default run's thermo to "
+              "its 6 printed digits until chaos amplifies round-off (tests/test_numerics.py), so they cannot "
+              "shift μ or φ; their speed is measured in benchmarks/bench_numerics.py (docs/accuracy.md).",
+              "", "### System size", "", _table(tables["size"]),
+              "", "### Sampling window (one run)", "", _table(tables["sampling"]),
+              "", f"The error bar scales as window^{tables['sampling'].attrs['error_exponent']:.2f}; independent "
+              "blocks give -0.5. A flatter or positive exponent means the blocks of the shorter windows are "
+              "shorter than the correlation strain, so their error bars are underestimates; a drift of μ "
+              "between windows means the run was still approaching steady state.",
+              "", "### Number of snapshots (the largest run's dump)", "",
+              _table(tables["snapshots"]) if "snapshots" in tables else "(no cluster analysis)",
+              "", "### Continuum grid", "", _table(tables["continuum_grid"]), "",
+              "### Cheapest settings proven within tolerance", ""]
     recs = pd.DataFrame(accuracy.recommendations(tables))
     lines += [_table(recs), "",
-              "Where 'resolved' is False, the study's own error bar is larger than the tolerance: the "
-              "setting is the cheapest whose shift is not significant, not one proven within tolerance. "
-              "The quick runs use the default timestep t_c/50 and `pair granular`; the continuum solvers "
-              "use at least 1001 nodes."]
+              "'Proven': the shifts of μ and φ, plus twice their error bars, are within the tolerance. "
+              "`cheapest_unproven` is the cheaper setting that was not, with its measured shift. "
+              "The reproduction's own runs use the defaults (t_c/50 and `pair granular`); the continuum "
+              "solvers use at least 1001 nodes."]
     return lines
 
 

@@ -134,6 +134,8 @@ def _to_dict(scene) -> dict:
     for name in ("contact_strain", "analysis_strain", "analysis_grains", "target_error", "max_strain"):
         if out.get(name, 0) is None:
             del out[name]  # likewise: scenes without these outputs or a target keep their hashes
+    if scene.numerics == Numerics():
+        del out["numerics"]  # likewise: the default deck settings keep every scene's hash
     out["kind"] = scene.kind
     return out
 
@@ -238,6 +240,31 @@ class Material:
 
 
 @dataclass(frozen=True)
+class Numerics:
+    """Deck settings that change how fast LAMMPS runs, not the physics it integrates.
+
+    ``skin``: the neighbour skin in d (lists are checked every step, so any skin gives the same
+    contacts); ``newton``: LAMMPS's ``newton`` for pairs (on: each ghost pair once, with reverse
+    communication); ``sort_every``: steps between spatial sorts of the atoms for cache locality
+    (0: never; LAMMPS's default is 1000). Each changes only the order of floating-point sums, so
+    a run differs from the default by round-off (shown in tests/test_numerics.py); speeds are in
+    benchmarks/bench_engine.py. Absent from a scene's identity unless changed.
+    """
+
+    skin: float = 0.3
+    newton: bool = False
+    sort_every: int = 1000
+
+    def __post_init__(self) -> None:
+        skin = _number("numerics.skin", self.skin)
+        _require("numerics.skin", self.skin, 0 < skin <= 2, "in (0, 2] (in grain diameters d)")
+        if not isinstance(self.newton, bool):
+            raise InputError(f"numerics.newton: expected true or false, got {self.newton!r}")
+        _integer("numerics.sort_every", self.sort_every, 0)
+        _store_floats(self)
+
+
+@dataclass(frozen=True)
 class PlaneShear:
     """Plane shear of N grains in a bi-periodic (Lees-Edwards) box at prescribed I and P.
 
@@ -274,6 +301,7 @@ class PlaneShear:
     seed: int = 1
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
+    numerics: Numerics = field(default_factory=Numerics, kw_only=True)
     contact_strain: float | None = field(default=None, kw_only=True)
     target_error: float | None = field(default=None, kw_only=True)
     max_strain: float | None = field(default=None, kw_only=True)
@@ -287,6 +315,8 @@ class PlaneShear:
     length_field = "strain"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.numerics, Numerics):
+            raise InputError(f"numerics: expected lmpgran.Numerics, got {type(self.numerics).__name__}")
         _integer("grains", self.grains, MIN_GRAINS)
         _require("grains", self.grains, self.grains <= LAMMPS_INT_MAX, f"an integer <= {LAMMPS_INT_MAX} "
                  "(LAMMPS's atom IDs)")
@@ -506,6 +536,7 @@ class _WallFlow:
     seed: int = 1
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
+    numerics: Numerics = field(default_factory=Numerics, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
@@ -515,6 +546,8 @@ class _WallFlow:
     gravity_vector = (0, -1)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.numerics, Numerics):
+            raise InputError(f"numerics: expected lmpgran.Numerics, got {type(self.numerics).__name__}")
         h = _number("height", self.height)
         _require("height", self.height, h >= MIN_HEIGHT,
                  f">= {MIN_HEIGHT:g} (two rows of {WALL_GRAIN_DIAMETER:g}d wall grains plus a flowing layer)")
@@ -697,8 +730,12 @@ def scene_from_dict(data: dict, where: str = "scene", *, allow_unstable: bool = 
         raise InputError(f"{where}.material: expected a table")
     default = next(f for f in dataclasses.fields(cls) if f.name == "material").default_factory()
     given = _build(Material, {**dataclasses.asdict(default), **material}, f"{where}.material")
+    numerics = data.pop("numerics", {})
+    if not isinstance(numerics, dict):
+        raise InputError(f"{where}.numerics: expected a table")
+    deck = _build(Numerics, numerics, f"{where}.numerics")
     extra = {"allow_unstable": True} if allow_unstable else {}
-    return _build(cls, {**data, "material": given}, where, **extra)
+    return _build(cls, {**data, "material": given, "numerics": deck}, where, **extra)
 
 
 def load_scene(path: str | Path) -> Scene:

@@ -32,7 +32,12 @@ def register(subparsers) -> None:
     a = sub.add_parser("accuracy", help="cost against error of the timestep, contact law, size, "
                                         "sampling and continuum grid")
     a.add_argument("--out", type=output_path, required=True)
-    a.add_argument("--full", action="store_true", help="larger systems and longer runs")
+    size = a.add_mutually_exclusive_group()
+    size.add_argument("--medium", action="store_true",
+                      help="every run to a precision target on mu, so each shift is resolved to <= 0.5 %% "
+                           "(about 1.1 core-hours; resumable)")
+    size.add_argument("--full", action="store_true", help="larger systems and longer runs")
+    a.add_argument("--workers", metavar="K", default="1", help="knob runs at once (default 1)")
     add_ranks(a)
     a.set_defaults(func=_accuracy)
 
@@ -76,14 +81,15 @@ def _accuracy(args) -> int:
     from .. import accuracy
     from ..reproduce import _run_cluster_length
 
-    preset = accuracy.FULL if args.full else accuracy.QUICK
+    preset = accuracy.FULL if args.full else accuracy.MEDIUM if args.medium else accuracy.QUICK
     tables = accuracy.run_all(args.out, preset, ranks=_count("ranks", args.ranks), progress=True,
-                              cluster_lengths=_run_cluster_length)
+                              cluster_lengths=_run_cluster_length, workers=_count("workers", args.workers))
+    accuracy.cost_error_figure(tables, args.out / "cost_error.png")
     for name, table in tables.items():
         print(f"\n== {name} ==\n{table.to_string(index=False)}")
-    print("\ncheapest settings within tolerance:")
+    print("\ncheapest settings proven within tolerance (|shift| + 2 sigma, for mu and phi):")
     for rec in accuracy.recommendations(tables):
-        print(f"  {rec['knob']}: {rec['setting']} (shift {rec['shift']:+.3g}, "
-              f"{'resolved' if rec['resolved'] else 'not resolved: error bar ' + format(rec['resolution'], '.2g')})")
+        unproven = f"; cheaper but unproven: {rec['cheapest_unproven']}" if rec.get("cheapest_unproven") else ""
+        print(f"  {rec['knob']}: {rec['setting']} (dmu {rec['dmu']}{unproven})")
     print(f"\ntables in {args.out}")
     return 0

@@ -1,10 +1,7 @@
 """The local executor: a study's unfinished jobs in a pool of spawned worker processes."""
 from __future__ import annotations
 
-import contextlib
-import functools
 import os
-import signal
 import sys
 
 from .. import lifeline
@@ -24,13 +21,9 @@ def _local_worker(job: Job, ranks: int) -> tuple[str, str | None]:
 
 
 def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progress: bool = True) -> dict[str, str]:
-    """Run every unfinished job in a pool of ``workers`` processes, then analyse and collect.
-
-    Returns the failures (of runs or of their analysis), by job label. Each worker is a fresh (spawned) process, so LAMMPS and
-    MPI state never leak from one job into the next.
-    """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    """Run every unfinished job in a pool of ``workers`` processes (lmpgran.lifeline.worker_pool),
+    then analyse and collect. Returns the failures (of runs or of their analysis), by job label."""
+    from concurrent.futures import as_completed
 
     from tqdm.auto import tqdm
 
@@ -44,23 +37,14 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
     failed = {}
     bar = tqdm(total=len(study.jobs), initial=len(study.jobs) - len(todo), unit="job",
                desc=study.name, disable=not progress, file=sys.stderr)
-    # Each worker in a group of its own that dies with this process, however it ends.
-    lives_for = functools.partial(lifeline.watch_launcher, os.getpid(), os.getpgid(0), new_group=True)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=lives_for) as pool:
-        try:
-            futures = [pool.submit(_local_worker, job, ranks) for job in todo]
-            for future in as_completed(futures):
-                key, error = future.result()
-                if error:
-                    failed[by_key[key].label] = error
-                    bar.set_postfix(failed=len(failed))
-                bar.update(1)
-        except BaseException:  # interrupted: the workers (and their mpirun) stop now, not after their job
-            for worker in multiprocessing.active_children():
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(worker.pid, signal.SIGKILL)
-            raise
+    with lifeline.worker_pool(workers) as pool:
+        futures = [pool.submit(_local_worker, job, ranks) for job in todo]
+        for future in as_completed(futures):
+            key, error = future.result()
+            if error:
+                failed[by_key[key].label] = error
+                bar.set_postfix(failed=len(failed))
+            bar.update(1)
     bar.close()
     failed.update({label: f"analysis: {error}" for label, error in analyze(study)[2].items()})
     collect(study)

@@ -1,0 +1,75 @@
+"""The deck settings of lmpgran.Numerics (skin, newton, sorting) change speed, not physics.
+
+Known answer: a run with any of them reproduces the default run's thermo to all 6 printed
+digits until round-off differences, amplified by the flow's chaos, reach the printed digits
+(about a strain of 0.07 at I = 0.1 for 200 grains). A change of the physics, a timestep of
+t_c/100 instead of t_c/50, already differs at the first thermo rows: the control that shows
+the comparison can fail.
+"""
+import numpy as np
+import pytest
+
+from lmpgran import InputError, Numerics, PlaneShear, render_deck, run
+from lmpgran.identity import scene_key
+from lmpgran.scenes import scene_from_dict
+
+#: The window compared: shorter than the strain at which round-off shows in 6 digits.
+WINDOW = dict(grains=200, inertial_number=0.1, strain=0.05, thermo_strain=0.005, checkpoint_strain=0.05,
+              transient_strain=0.0)
+#: 6 printed significant digits: a rounding of the last one is at most this relative change.
+PRINTED = 2e-5
+
+
+def _mu(tmp_path, name, **fields):
+    result = run(PlaneShear(**{**WINDOW, **fields}), tmp_path / name, progress=False)
+    return result.thermo["mu"].to_numpy(float)
+
+
+@pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
+def test_deck_settings_reproduce_the_default_run_to_round_off(tmp_path):
+    default = _mu(tmp_path, "default")
+    assert len(default) >= 9
+    for name, numerics in {"skin": Numerics(skin=0.5), "newton": Numerics(newton=True),
+                           "no sort": Numerics(sort_every=0), "sort 100": Numerics(sort_every=100)}.items():
+        mu = _mu(tmp_path, name.replace(" ", "-"), numerics=numerics)
+        assert np.max(np.abs(mu / default - 1)) <= PRINTED, name
+    finer = _mu(tmp_path, "dt", dt_fraction=0.01)
+    assert np.max(np.abs(finer / default - 1)) > 100 * PRINTED
+
+
+def test_default_numerics_keep_every_scene_key_and_others_change_it():
+    plain = PlaneShear(grains=200)
+    assert "numerics" not in plain.to_dict()
+    assert scene_key(PlaneShear(grains=200, numerics=Numerics())) == scene_key(plain)
+    assert scene_key(PlaneShear(grains=200, numerics=Numerics(skin=0.5))) != scene_key(plain)
+
+
+def test_numerics_reach_the_deck_and_round_trip_through_a_scene_table():
+    scene = scene_from_dict({"grains": 200, "numerics": {"skin": 0.5, "newton": True, "sort_every": 0}})
+    assert scene.numerics == Numerics(skin=0.5, newton=True, sort_every=0)
+    assert scene_from_dict(scene.to_dict()) == scene
+    lines = render_deck(scene).text.splitlines()
+    assert "newton          on" in lines
+    assert "neighbor        0.5 bin" in lines
+    assert "atom_modify     sort 0 0.0" in lines
+    assert "newton          off" in render_deck(PlaneShear(grains=200)).text.splitlines()
+
+
+@pytest.mark.parametrize("table, match", [
+    ({"skin": 0}, r"numerics\.skin: .*in \(0, 2\]"),
+    ({"skin": "0.3"}, r"numerics\.skin"),
+    ({"newton": "on"}, r"numerics\.newton: expected true or false"),
+    ({"sort_every": -1}, r"numerics\.sort_every: .*>= 0"),
+    ({"sort_every": 1.5}, r"numerics\.sort_every: expected an integer"),
+    ({"binsize": 1}, r"scene\.numerics: unknown key 'binsize'"),
+])
+def test_bad_numerics_are_one_line_errors(table, match):
+    with pytest.raises(InputError, match=match):
+        scene_from_dict({"grains": 200, "numerics": table})
+
+
+def test_numerics_must_be_a_table_or_a_numerics():
+    with pytest.raises(InputError, match=r"scene\.numerics: expected a table"):
+        scene_from_dict({"grains": 200, "numerics": 0.5})
+    with pytest.raises(InputError, match="numerics: expected lmpgran.Numerics"):
+        PlaneShear(grains=200, numerics={"skin": 0.5})
