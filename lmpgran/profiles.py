@@ -44,7 +44,7 @@ import pandas as pd
 
 from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
 from .rundir import PACKING_DATA, PROFILES_FILE, STRIPS_FILE, atomic, write_text
-from .stats import Estimate, estimate, mean_over_time
+from .stats import Estimate, estimate_all, mean_over_time
 from .walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
@@ -324,7 +324,7 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
         "top_wall_shear": -steady_rows["Fx_top"] / length,
         "bottom_wall_shear": steady_rows["Fx_bottom"] / length,
     }
-    steady = {name: estimate(values.to_numpy(), name=name) for name, values in series.items()}
+    steady = estimate_all({name: values.to_numpy() for name, values in series.items()})
     extra = {"steady_state": window.as_record(), "profiles": None}
     profiles = None
     strips_path = Path(workdir) / STRIPS_FILE

@@ -113,6 +113,17 @@ def estimate(series, *, warn: bool = True, name: str = "series") -> Estimate:
     return Estimate(float(values.mean()), error, g, n_eff)
 
 
+def estimate_all(series: dict, *, warn: bool = True) -> dict[str, Estimate]:
+    """:func:`estimate` of each named series, with one warning naming every error bar that rests
+    on fewer than MIN_INDEPENDENT independent samples (not one warning per quantity)."""
+    out = {name: estimate(values, warn=False) for name, values in series.items()}
+    few = [f"{name} {e.n_eff:.1f}" for name, e in out.items() if e.n_eff < MIN_INDEPENDENT]
+    if warn and few:
+        warnings.warn(f"error bars resting on fewer than {MIN_INDEPENDENT} independent samples "
+                      f"({', '.join(few)}); run longer for reliable ±", FewSamplesWarning, stacklevel=2)
+    return out
+
+
 def ratio_estimate(numerator, denominator, *, warn: bool = True, name: str = "ratio") -> Estimate:
     """``R = Σ a_t / Σ b_t`` of two equally spaced series (a pooled mean over frames, e.g.
     ⟨ℓ⟩ = Σ ℓ / Σ 1), with its correlated standard error to first order.

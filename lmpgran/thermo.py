@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from .rundir import write_text
-from .stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate
+from .stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate_all
 
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
 
@@ -61,8 +61,7 @@ def steady_state(thermo: pd.DataFrame, *, transient_strain: float | None, shear_
         start, detected = float(transient_strain), False
     steady = thermo[thermo["strain"] >= start]
     inertial = shear_rate * diameter / np.sqrt(steady["Pyy"].to_numpy() / density)
-    out = {name: estimate(steady[name].to_numpy(), name=name) for name in ("mu", "phi", "Pxx", "Pyy")}
-    out["I"] = estimate(inertial, name="I")
+    out = estimate_all({**{name: steady[name].to_numpy() for name in ("mu", "phi", "Pxx", "Pyy")}, "I": inertial})
     record = {"strain": start, "detected": detected, "signal": "mu",
               "steady_strain": float(strain[-1] - start) if len(strain) else 0.0,
               "n_eff_mu": out["mu"].to_dict()["n_eff"]}

@@ -73,3 +73,18 @@ def test_info():
     out = lmpgran("info")
     assert out.returncode == 0
     assert "LAMMPS version        20250722" in out.stdout and "MPI support           yes" in out.stdout
+
+
+@pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
+def test_demo_prints_an_aligned_table_and_a_fit_with_error_bars(tmp_path, monkeypatch, capsys):
+    from lmpgran.commands import simulate
+
+    monkeypatch.setattr(simulate, "DEMO_SWEEP", [(0.1, 0.6), (0.05, 0.4), (0.02, 0.3)])
+    monkeypatch.setattr(simulate, "DEMO_GRAINS", 200)
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--no-progress"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    table = lines[lines.index(next(l for l in lines if l.strip().startswith("I "))):][:4]
+    assert len({len(line) for line in table}) == 1  # header and rows end in one column
+    assert table[0].split() == ["I", "mu", "phi", "n_eff(mu)", "wall", "s", "atom-steps/s"]
+    fit = next(line for line in lines if line.startswith("linear fit"))
+    assert fit.count("±") == 2

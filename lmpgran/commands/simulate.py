@@ -253,14 +253,21 @@ def _demo(args) -> int:
         result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True,
                      ranks=ranks)
         rows.append(result)
-    print(f"\n{'I':>17} {'mu':>17} {'phi':>17} {'wall s':>7} {'atom-steps/s':>13}")
-    for r in rows:
-        cells = [format(value, ".4f") for value in (r.inertial_number, r.mu, r.phi)]
-        print(" ".join(f"{c:>17}" for c in cells),
-              f"{r.record['wall_seconds']:>7.1f} {r.record['atom_steps_per_second']:>13.3g}")
+    cells = [[f"{r.inertial_number.mean:.4f}", f"{r.mu.mean:.4f} ± {r.mu.error:.4f}",
+              f"{r.phi.mean:.4f} ± {r.phi.error:.4f}", f"{r.mu.n_eff:.0f}", f"{r.record['wall_seconds']:.1f}",
+              f"{r.record['atom_steps_per_second']:.3g}"] for r in rows]
+    header = ["I", "mu", "phi", "n_eff(mu)", "wall s", "atom-steps/s"]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+    print("\n" + "  ".join(h.rjust(w) for h, w in zip(header, widths)))
+    for row in cells:
+        print("  ".join(c.rjust(w) for c, w in zip(row, widths)))
     inertial = np.array([r.inertial_number.mean for r in rows])
     mu = np.array([r.mu.mean for r in rows])
-    b, mu0 = np.polyfit(inertial, mu, 1)
-    print(f"\nlinear fit mu = mu0 + b I: mu0 = {mu0:.3f}, b = {b:.2f}   (paper: mu0 = 0.26, b = 1.1)")
+    mu_err = np.array([r.mu.error for r in rows])
+    # Weighted by the runs' own error bars; the covariance from those errors, not from the scatter.
+    (b, mu0), cov = np.polyfit(inertial, mu, 1, w=1 / mu_err, cov="unscaled")
+    b_err, mu0_err = np.sqrt(np.diag(cov))
+    print(f"\nlinear fit mu = mu0 + b I: mu0 = {mu0:.3f} ± {mu0_err:.3f}, b = {b:.2f} ± {b_err:.2f}   "
+          "(paper: mu0 = 0.26, b = 1.1)")
     print(f"total wall time {time.perf_counter() - started:.0f} s; runs in {args.out}")
     return 0
