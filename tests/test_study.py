@@ -348,3 +348,24 @@ def test_a_failing_analysis_step_is_reported_not_fatal(tmp_path, monkeypatch):
     assert all("set dump_strain" in error for error in failed.values())
     table = collect(study)["plane-shear"]
     assert list(table["mu"]) == [0.3, 0.3] and table["analysis_error"].str.contains("dump_strain").all()
+
+
+@pytest.mark.lammps
+def test_a_job_for_the_site_lammps_takes_the_run_lock(tmp_path):
+    from lmpgran.lammps_env import lmp_executable
+
+    study = load_study(study_file(tmp_path, TINY), root=tmp_path / "root")
+    job = study.jobs[1]
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from lmpgran.rundir import RunDir\n"
+         "with RunDir(sys.argv[1]).lock():\n    print('held', flush=True); time.sleep(60)", str(job.directory)],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(InputError, match=str(holder.pid)):
+            run_job(job, lammps_cmd=str(lmp_executable()))
+        assert not job.rundir.deck.exists()  # refused before anything of the run was written
+    finally:
+        holder.kill()
+        holder.wait()
+    assert run_job(job, lammps_cmd=str(lmp_executable())).record["status"] == "complete"

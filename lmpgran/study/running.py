@@ -75,7 +75,10 @@ def run_job(job: Job, *, lammps_cmd: str | None = None, launcher: str | None = N
             result = engine.run(job.scene, job.directory, resume=True, progress=progress, ranks=ranks,
                                 cache=cache)
         else:
-            result = _run_launched(job, lammps_cmd=lammps_cmd, launcher=launcher, cache=cache)
+            # One writer here too: the lock is close-on-exec, so the launched LAMMPS or engine
+            # (which takes no lock of its own) runs under this process's lock.
+            with job.rundir.lock():
+                result = _run_launched(job, lammps_cmd=lammps_cmd, launcher=launcher, cache=cache)
     except RunStopped as exc:  # not a failure: the next run of the job resumes it
         _log(job, f"stopped: {exc}")
         job.rundir.clear_task()
