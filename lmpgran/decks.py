@@ -26,6 +26,9 @@ CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx
 
 #: Neighbour skin of the packing preparation, in d (a run's is its scene's numerics.skin).
 SKIN = Numerics().skin
+#: Steps between the samples of a wall scene's strip profiles (a divisor of every profile
+#: block, which is whole thermo intervals, themselves multiples of 10 steps).
+PROFILE_SAMPLE_EVERY = 5
 #: Pressure control of the isotropic compression that prepares a packing.
 COMPRESS_GAIN = 1.0
 COMPRESS_MAX_RATE = 0.01
@@ -125,6 +128,7 @@ def _wall_context(scene: ShearWithGravity | Poiseuille) -> dict:
         dump_every=scene.dump_every,
         strip=PROFILE_BIN,
         fine_bin=PROFILE_BIN / PROFILE_SUBSTRIPS,
+        profile_sample=PROFILE_SAMPLE_EVERY,
     )
 
 
