@@ -24,6 +24,7 @@ from . import __version__
 from .errors import InputError
 from .rundir import RUN_RECORD, RunDir, write_text
 from .outputs import steady_frames, transient_strain
+from .study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's values that the report checks (Kharel & Rognon: mu(I) fit, Fig. 4b, Eq. 12).
 PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
@@ -42,9 +43,8 @@ class Plan:
     rheology_case: str = "ps"
     cluster_case: str = "ps"
     profile_case: str | None = None  # None: the separate Fig. 1 run of profile_run
-    #: Atom-steps/s per core of the printed estimate: DESIGN.md's lower bound for pair granular
-    #: in 2D on one core (5.3-6.5e6), so that the estimate errs long.
-    rate: float = 5.3e6
+    #: Atom-steps/s per core of the printed estimate (lmpgran.study.cost).
+    rate: float = ATOM_STEPS_PER_CORE_SECOND
 
 
 QUICK = Plan("quick", ("quick.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick")

@@ -8,9 +8,10 @@ from ..errors import InputError
 from ..recipes import recipe_for
 from .points import Job, Study
 
-#: Atom-steps per second per core for pair granular in 2D on this machine: 6.5e6 at 10k grains
-#: (DESIGN.md), 7.3e6 measured on an idle core at 200 grains. See docs/hpc.md for how it predicts.
-ATOM_STEPS_PER_CORE_SECOND = 6.5e6
+#: Atom-steps per second per core for the plane-shear deck (pair granular, 2D, the affine y
+#: barostat) on this machine: 4.62e6 at 10k grains, 4.80e6 at 2.5k (idle, benchmarks/
+#: bench_engine.py; the older deck without the barostat ran 5.4-6.5e6). See docs/hpc.md.
+ATOM_STEPS_PER_CORE_SECOND = 4.6e6
 
 
 #: Memory per atom of a LAMMPS granular run: 340-540 bytes measured (peak RSS) compressing
