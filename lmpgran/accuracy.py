@@ -94,22 +94,66 @@ MEDIUM = AccuracyPreset(
 )
 
 
-def _row(result: RunResult, **knob) -> dict:
+def _row(result: RunResult, speeds: dict | None = None, **knob) -> dict:
+    """A run's steady mu and phi and its cost per unit strain: its steps per strain times its
+    grains over its contact law's measured speed (``speeds``, from :func:`contact_law_speeds`,
+    measured side by side), or, without ``speeds``, its own core-seconds (which count whatever
+    else shared the machine while it ran)."""
     rec = result.record
     strain = float(result.thermo["strain"].iloc[-1])
+    steps_per_strain = 1.0 / (rec["lees_edwards"]["shear_rate"] * rec["timestep"])
+    law = rec["scene"]["material"]["contact_law"]
+    own = rec.get("provenance", {}).get("core_seconds", rec["wall_seconds"]) / strain
     return {
         **knob,
-        "atom_steps": rec["steps_run"] * rec["scene"]["grains"],
-        "wall_s": rec["wall_seconds"],
+        "steps_per_strain": steps_per_strain,
         "strain": strain,
-        # Cost per unit strain: comparable between runs of different lengths (precision runs).
-        "core_s_per_strain": rec.get("provenance", {}).get("core_seconds", rec["wall_seconds"]) / strain,
+        "core_s_per_strain": steps_per_strain * rec["scene"]["grains"] / speeds[law] if speeds else own,
+        "measured_core_s": own * strain,
         "mu": result.mu.mean,
         "mu_err": result.mu.error,
         "mu_n_eff": result.mu.n_eff,
         "phi": result.phi.mean,
         "phi_err": result.phi.error,
     }
+
+
+def contact_law_speeds(out: Path, grains: int, *, steps: int = 2000, repeat: int = 3) -> dict[str, float]:
+    """Atom-steps per core-second of each contact law, measured side by side: the same plane
+    shear (I = 0.1) for ``steps`` steps, the laws alternating, the best of ``repeat`` kept. A
+    step costs the same at any timestep, so these and the steps per strain give every knob
+    run's cost. Kept in ``out/speeds.csv`` and reused, so a resumed study does not remeasure."""
+    import shutil
+    import time
+
+    from .engine import execute, prepare_run_directory
+    from .scenes import CONTACT_LAWS
+
+    out = Path(out)
+    saved = out / "speeds.csv"
+    if saved.exists():
+        return pd.read_csv(saved).set_index("contact_law")["atom_steps_per_s"].to_dict()
+    probe = PlaneShear(grains=grains, inertial_number=0.1)
+    strain = steps * probe.shear_rate_value * probe.timestep
+    templates = {law: prepare_run_directory(
+        PlaneShear(grains=grains, inertial_number=0.1, strain=strain, transient_strain=0.0, thermo_strain=strain / 10,
+                   checkpoint_strain=10 * strain, material=Material(contact_law=law)),
+        out / f"speed-{law.replace('/', '-')}") for law in CONTACT_LAWS}
+    best = dict.fromkeys(CONTACT_LAWS, 0.0)
+    for _ in range(repeat):
+        for law, template in templates.items():
+            trial = out / "speed-trial"
+            shutil.rmtree(trial, ignore_errors=True)
+            shutil.copytree(template, trial)
+            started = time.perf_counter()
+            execute(trial, progress=False)
+            best[law] = max(best[law], grains * steps / (time.perf_counter() - started))
+    shutil.rmtree(out / "speed-trial", ignore_errors=True)
+    for template in templates.values():
+        shutil.rmtree(template, ignore_errors=True)
+    with atomic(saved) as tmp:
+        pd.DataFrame({"contact_law": list(best), "atom_steps_per_s": list(best.values())}).to_csv(tmp, index=False)
+    return best
 
 
 def _compare(table: pd.DataFrame, reference: pd.Series) -> pd.DataFrame:
@@ -142,21 +186,21 @@ def knob_run(out: Path, preset: AccuracyPreset, inertial: float, fraction: float
 
 
 def timestep_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
-                   progress: bool = False) -> pd.DataFrame:
+                   progress: bool = False, speeds: dict | None = None) -> pd.DataFrame:
     """Steady mu and phi against the timestep (fraction of the collision time), per I."""
     rows = []
     for inertial in preset.inertial_numbers:
         reference = _at(preset.reference_fraction, inertial)
         for fraction in (*_at(preset.timestep_fractions, inertial), reference):
             result = knob_run(out, preset, inertial, fraction, ranks=ranks, progress=progress)
-            rows.append(_row(result, I=inertial, dt_fraction=fraction, reference=fraction == reference))
+            rows.append(_row(result, speeds, I=inertial, dt_fraction=fraction, reference=fraction == reference))
     table = pd.DataFrame(rows)
     parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
     return pd.concat(parts, ignore_index=True)
 
 
 def contact_law_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1,
-                      progress: bool = False) -> pd.DataFrame:
+                      progress: bool = False, speeds: dict | None = None) -> pd.DataFrame:
     """`pair granular` (exact e for every pair) at the default timestep against
     `gran/hooke/history` (mass-scaled damping) at each of ``contact_fractions``."""
     rows = []
@@ -165,7 +209,7 @@ def contact_law_study(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int =
         settings = [("granular", default)] + [("hooke/history", f) for f in preset.contact_fractions]
         for law, fraction in settings:
             result = knob_run(out, preset, inertial, fraction, law, ranks=ranks, progress=progress)
-            rows.append(_row(result, I=inertial, contact_law=law, dt_fraction=fraction,
+            rows.append(_row(result, speeds, I=inertial, contact_law=law, dt_fraction=fraction,
                              reference=law == "granular"))
     table = pd.DataFrame(rows)
     parts = [_compare(group, group[group["reference"]].iloc[0]) for _, group in table.groupby("I", sort=False)]
@@ -271,7 +315,7 @@ def cost_error_figure(tables: dict[str, pd.DataFrame], path: Path, tolerance: fl
                 ax.annotate(format_fraction(row["dt_fraction"]), (row["cost_ratio"], 100 * row["dmu_rel"]),
                             textcoords="offset points", xytext=(4, 4), fontsize=7)
         ax.set_xscale("log")
-        ax.set_xlabel("core-seconds per unit strain / reference's")
+        ax.set_xlabel("core-seconds per unit strain / the reference's")
         ax.set_ylabel(r"$\Delta\mu/\mu$ from the reference (%)")
         ax.set_title(f"I = {inertial:g}", loc="left")
         ax.legend(fontsize=8)
@@ -349,9 +393,10 @@ def run_all(out: Path, preset: AccuracyPreset = QUICK, *, ranks: int = 1, progre
     out.mkdir(parents=True, exist_ok=True)
     if workers > 1:
         run_knobs(out / "runs", preset, workers=workers, ranks=ranks)
+    speeds = contact_law_speeds(out, preset.grains)
     tables = {
-        "timestep": timestep_study(out / "runs", preset, ranks=ranks, progress=progress),
-        "contact_law": contact_law_study(out / "runs", preset, ranks=ranks, progress=progress),
+        "timestep": timestep_study(out / "runs", preset, ranks=ranks, progress=progress, speeds=speeds),
+        "contact_law": contact_law_study(out / "runs", preset, ranks=ranks, progress=progress, speeds=speeds),
     }
     sizes = size_runs(out / "runs", preset, ranks=ranks, progress=progress)
     size_table = size_study(sizes)

@@ -54,18 +54,23 @@ def test_cheapest_proven_setting_needs_its_two_sigma_bound_inside_the_tolerance(
 
 @pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
 def test_knob_studies_share_runs_and_run_to_the_preset_precision(tmp_path):
-    steps = accuracy.timestep_study(tmp_path, TINY)
-    laws = accuracy.contact_law_study(tmp_path, TINY)
+    speeds = accuracy.contact_law_speeds(tmp_path / "speed", 200, steps=300, repeat=1)
+    assert set(speeds) == {"granular", "hooke/history"} and min(speeds.values()) > 0
+    assert accuracy.contact_law_speeds(tmp_path / "speed", 200) == pytest.approx(speeds)  # kept, not remeasured
+    steps = accuracy.timestep_study(tmp_path / "runs", TINY, speeds=speeds)
+    laws = accuracy.contact_law_study(tmp_path / "runs", TINY, speeds=speeds)
     # pair granular at the default t_c/50 is not in the timestep study here; t_c/20 is shared.
-    names = sorted(p.name for p in Path(tmp_path).iterdir())
+    names = sorted(p.name for p in Path(tmp_path / "runs").iterdir())
     assert names == ["I0.1-granular-tc10", "I0.1-granular-tc20", "I0.1-granular-tc50", "I0.1-hooke-history-tc20"]
     ref = steps[steps["reference"]].iloc[0]
     assert ref["dt_fraction"] == pytest.approx(1 / 20)
     assert ref["dmu_rel"] == 0 and ref["dmu_rel_err"] == 0 and ref["cost_ratio"] == 1
     other = steps[~steps["reference"]].iloc[0]
     assert other["dmu_rel_err"] > 0 and other["strain"] >= 0.4
+    # Same law, twice the timestep: half the steps per strain, so half the cost.
+    assert other["cost_ratio"] == pytest.approx(0.5, rel=1e-6)
     assert list(laws["contact_law"]) == ["granular", "hooke/history"]
-    record = accuracy.knob_run(tmp_path, TINY, 0.1, 1 / 10).record
+    record = accuracy.knob_run(tmp_path / "runs", TINY, 0.1, 1 / 10).record
     assert record["precision"]["target_error"] == pytest.approx(0.2)
     recs = accuracy.recommendations({"timestep": steps, "contact_law": laws,
                                      "continuum_grid": accuracy.continuum_grid_study(nodes=(101,), reference_nodes=801,
