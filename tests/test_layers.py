@@ -121,3 +121,14 @@ def test_importing_the_figures_leaves_the_backend_alone(module):
             "import matplotlib as m; print(m.get_backend())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "svg"
+
+
+def test_every_subpackage_is_packaged():
+    """A subpackage missing from pyproject's list works in an editable install and is absent
+    from a wheel: every folder of lmpgran with an __init__.py must be listed."""
+    import tomllib
+
+    root = Path(__file__).resolve().parent.parent
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(root).parts) for p in (root / "lmpgran").rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)
