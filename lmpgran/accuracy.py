@@ -315,6 +315,9 @@ def cost_error_figure(tables: dict[str, pd.DataFrame], path: Path, tolerance: fl
                 ax.annotate(format_fraction(row["dt_fraction"]), (row["cost_ratio"], 100 * row["dmu_rel"]),
                             textcoords="offset points", xytext=(4, 4), fontsize=7)
         ax.set_xscale("log")
+        ticks = [t for t in (0.05, 0.1, 0.2, 0.5, 1, 2, 5) if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.set_xlabel("core-seconds per unit strain / the reference's")
         ax.set_ylabel(r"$\Delta\mu/\mu$ from the reference (%)")
         ax.set_title(f"I = {inertial:g}", loc="left")
