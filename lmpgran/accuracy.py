@@ -75,7 +75,7 @@ FULL = AccuracyPreset(
 )
 #: Every shift resolved to <= 0.5 % (one sigma) in mu: each run goes to a relative error of
 #: 0.25 % (I = 0.1) or 0.35 % (I = 0.01), so that the error of a difference of two is at most
-#: 0.35-0.5 %. Sized to about 1.1 core-hours: at I = 0.01 the reference is today's t_c/50, and
+#: 0.35-0.5 %. Sized to about 1.4 core-hours on an idle machine: at I = 0.01 the reference is today's t_c/50, and
 #: t_c/100 runs to 0.7 % only (at 0.35 % it alone would cost 0.6 core-hours); the timestep's
 #: convergence to t_c/200 is resolved at I = 0.1, where collisions are the most violent.
 MEDIUM = AccuracyPreset(

@@ -17,15 +17,17 @@ from . import __version__
 from .errors import InputError
 from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
 from .rundir import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA
-from .scenes import Material, Numerics, PlaneShear, Poiseuille, Scene, ShearWithGravity
+from .scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
 from .walls import wall_layout
 
 #: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
 #: bond property), |x_i - x_j|, x_i - x_j, the normal force and the tangential force on i.
 CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
 
-#: Neighbour skin of the packing preparation, in d (a run's is its scene's numerics.skin).
-SKIN = Numerics().skin
+#: Neighbour skin of the packing preparation and of hand-built test decks, in d (a run's is its
+#: scene's numerics.skin): fixed, so that a packing does not depend on the settings of the run
+#: that uses it.
+SKIN = 0.3
 #: Steps between the samples of a wall scene's strip profiles (a divisor of every profile
 #: block, which is whole thermo intervals, themselves multiples of 10 steps).
 PROFILE_SAMPLE_EVERY = 5

@@ -35,7 +35,7 @@ def register(subparsers) -> None:
     size = a.add_mutually_exclusive_group()
     size.add_argument("--medium", action="store_true",
                       help="every run to a precision target on mu, so each shift is resolved to <= 0.5 %% "
-                           "(about 1.1 core-hours; resumable)")
+                           "(about 1.4 core-hours on an idle machine; resumable)")
     size.add_argument("--full", action="store_true", help="larger systems and longer runs")
     a.add_argument("--workers", metavar="K", default="1", help="knob runs at once (default 1)")
     add_ranks(a)
