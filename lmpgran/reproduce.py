@@ -328,11 +328,11 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     # This directory's runs, and the study's wherever its jobs live (a submission's root).
     paths = {p.resolve() for p in [*out.rglob(RUN_RECORD), *(job.rundir.record_file for job in jobs_done)]}
     records = [json.loads(p.read_text()) for p in paths]
-    wall = sum(r["wall_seconds"] for r in records)
-    core_hours = sum(r["wall_seconds"] * r.get("ranks", 1) for r in records) / 3600
-    atom_steps = sum(r["atom_steps_per_second"] * r["wall_seconds"] for r in records)
-    lines += ["", f"Cost: the {len(records)} runs behind this report took {wall / 60:.1f} min of wall time "
-                  f"({core_hours:.2f} core-hours, {atom_steps:.3g} atom-steps) against "
+    # Every execution of each run (resumes, extensions), from its provenance.
+    wall = sum(r.get("provenance", {}).get("wall_seconds", r["wall_seconds"]) for r in records)
+    core_hours = sum(r.get("core_seconds", r["wall_seconds"] * r.get("ranks", 1)) for r in records) / 3600
+    lines += ["", f"Cost: the {len(records)} runs behind this report took {wall / 60:.1f} min of run time "
+                  f"summed over runs ({core_hours:.2f} core-hours, every execution counted) against "
                   f"the estimate of {cost['core_hours']:.2f} core-hours for the whole study; this report "
                   f"took {time.perf_counter() - started:.0f} s to build, reusing the runs already finished here."]
     lines += section_provenance(records)
