@@ -20,6 +20,7 @@ nav:
   - Statistics convention: statistics.md
   - Tutorial: tutorial.ipynb
   - Reproduce report (quick): report-quick/report.md
+  - Reproduce report (medium): report-medium/report.md
   - Speed against error: performance.md
   - Accuracy and time to precision: accuracy.md
   - API reference:

@@ -27,6 +27,8 @@ from .outputs import steady_frames, transient_strain
 from .study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's values that the report checks (Kharel & Rognon: mu(I) fit, Fig. 4b, Eq. 12).
+#: Relative slack at the ends of the paper's I range for runs set there (their measured I scatters).
+RANGE_SLACK = 0.01
 PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
 
 
@@ -509,7 +511,10 @@ def section_rheology(sweep: pd.DataFrame):
     report lines and the law of the form the runs support (over the range run)."""
     from .continuum.rheology import select_rheology
 
-    ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": (5e-4, 0.1), "range run": (0.0, np.inf)}
+    # A run set at an end of the range measures I to within its error bar of it (0.10003 for
+    # I = 0.1 here): 1 % of slack keeps it inside.
+    ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": (5e-4 * (1 - RANGE_SLACK), 0.1 * (1 + RANGE_SLACK)),
+              "range run": (0.0, np.inf)}
     rows, chosen, fitted_law = [], {}, None
     for name, I_range in ranges.items():
         try:
@@ -853,8 +858,9 @@ def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons)
     claims = []
     low, high = float(rheology["I"].min()), float(rheology["I"].max())
     try:
-        line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=(5e-4, 0.1))
-        best, _ = select_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], I_range=(5e-4, 0.1))
+        paper_range = (5e-4 * (1 - RANGE_SLACK), 0.1 * (1 + RANGE_SLACK))
+        line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=paper_range)
+        best, _ = select_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], I_range=paper_range)
         note = (f"a line over the paper's range 5e-4 ≤ I ≤ 0.1; runs span {low:.2g}–{high:.2g} ({line.n} runs); "
                 f"the forms' AIC chooses: {best}")
         claims += [Claim("μ0", line.mu0, line.mu0_err, PAPER["mu0"], note=note),

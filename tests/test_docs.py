@@ -36,11 +36,12 @@ def text(page: Path) -> str:
 
 def test_every_page_is_built(site):
     for page in ("index", "physics/index", "scenes/index", "walls/index", "hpc/index",
-                 "statistics/index", "tutorial/index", "report-quick/report/index",
+                 "statistics/index", "tutorial/index", "report-quick/report/index", "report-medium/report/index",
                  "performance/index", "accuracy/index", *(f"api/{m}/index" for m in
                                         ("lmpgran", "scenes", "stats", "io", "analysis", "continuum"))):
         assert (site / f"{page}.html").exists(), page
     assert (site / "report-quick" / "figures" / "fig1cd_profiles.png").exists()
+    assert (site / "report-medium" / "figures" / "accuracy_cost_error.png").exists()
 
 
 def test_api_reference_comes_from_the_docstrings(site):
