@@ -31,9 +31,6 @@ SKIN = 0.3
 #: Steps between the samples of a wall scene's strip profiles (a divisor of every profile
 #: block, which is whole thermo intervals, themselves multiples of 10 steps).
 PROFILE_SAMPLE_EVERY = 5
-#: The solid fraction that sets the plane-shear barostat's mass (its ptemp: P times the area per
-#: grain there); sheared packings at P = 1 sit at 0.78-0.81.
-BAROSTAT_PHI = 0.8
 #: Pressure control of the isotropic compression that prepares a packing.
 COMPRESS_GAIN = 1.0
 COMPRESS_MAX_RATE = 0.01
@@ -109,12 +106,8 @@ def _contact_context(every: int | None) -> dict:
 
 
 def _plane_shear_context(scene: PlaneShear) -> dict:
-    low, high = scene.material.diameter_range
-    mean_disc_area = math.pi / 4 * (low**2 + low * high + high**2) / 3  # <d^2> of d uniform on [low, high]
     return dict(
         rate=scene.shear_rate_value,
-        barostat_phi=BAROSTAT_PHI,
-        barostat_ptemp=scene.pressure * mean_disc_area / BAROSTAT_PHI,
         dump_every=scene.dump_every,
         profile_every=scene.profile_every,
         strips=scene.strips,

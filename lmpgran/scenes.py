@@ -248,12 +248,12 @@ class Numerics:
     communication); ``sort_every``: steps between spatial sorts of the atoms for cache locality
     (0: never; LAMMPS's default is 1000). Each changes only the order of floating-point sums, so
     a run differs from the default by round-off (shown in tests/test_numerics.py); speeds are in
-    benchmarks/bench_numerics.py. The default skin of 0.5 ran 4.5-5 % faster than 0.3 there (two
+    benchmarks/bench_numerics.py: a skin of 0.5 ran 4.5-5 % faster than 0.3 there (two
     measurements); newton and sorting gave no consistent gain. Absent from a scene's identity
     unless changed.
     """
 
-    skin: float = 0.5
+    skin: float = 0.3
     newton: bool = False
     sort_every: int = 1000
 

@@ -29,7 +29,7 @@ def _mu(tmp_path, name, **fields):
 def test_deck_settings_reproduce_the_default_run_to_round_off(tmp_path):
     default = _mu(tmp_path, "default")
     assert len(default) >= 9
-    for name, numerics in {"skin": Numerics(skin=0.3), "newton": Numerics(newton=True),
+    for name, numerics in {"skin": Numerics(skin=0.5), "newton": Numerics(newton=True),
                            "no sort": Numerics(sort_every=0), "sort 100": Numerics(sort_every=100)}.items():
         mu = _mu(tmp_path, name.replace(" ", "-"), numerics=numerics)
         assert np.max(np.abs(mu / default - 1)) <= PRINTED, name
@@ -41,7 +41,7 @@ def test_default_numerics_keep_every_scene_key_and_others_change_it():
     plain = PlaneShear(grains=200)
     assert "numerics" not in plain.to_dict()
     assert scene_key(PlaneShear(grains=200, numerics=Numerics())) == scene_key(plain)
-    assert scene_key(PlaneShear(grains=200, numerics=Numerics(skin=0.3))) != scene_key(plain)
+    assert scene_key(PlaneShear(grains=200, numerics=Numerics(skin=0.5))) != scene_key(plain)
 
 
 def test_numerics_reach_the_deck_and_round_trip_through_a_scene_table():
@@ -53,7 +53,7 @@ def test_numerics_reach_the_deck_and_round_trip_through_a_scene_table():
     assert "neighbor        0.8 bin" in lines
     assert "atom_modify     sort 0 0.0" in lines
     default = render_deck(PlaneShear(grains=200)).text.splitlines()
-    assert "newton          off" in default and "neighbor        0.5 bin" in default
+    assert "newton          off" in default and "neighbor        0.3 bin" in default
 
 
 @pytest.mark.parametrize("table, match", [
