@@ -27,8 +27,9 @@ from .outputs import steady_frames, transient_strain
 from .study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's values that the report checks (Kharel & Rognon: mu(I) fit, Fig. 4b, Eq. 12).
-#: Relative slack at the ends of the paper's I range for runs set there (their measured I scatters).
-RANGE_SLACK = 0.01
+#: The paper's I range for the mu(I) fits, with 1 % of slack at each end: a run set at an end
+#: measures I to within its error bar of it (0.10003 for I = 0.1 here), and stays inside.
+PAPER_I_RANGE = (5e-4 * 0.99, 0.1 * 1.01)
 PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
 
 
@@ -511,10 +512,7 @@ def section_rheology(sweep: pd.DataFrame):
     report lines and the law of the form the runs support (over the range run)."""
     from .continuum.rheology import select_rheology
 
-    # A run set at an end of the range measures I to within its error bar of it (0.10003 for
-    # I = 0.1 here): 1 % of slack keeps it inside.
-    ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": (5e-4 * (1 - RANGE_SLACK), 0.1 * (1 + RANGE_SLACK)),
-              "range run": (0.0, np.inf)}
+    ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": PAPER_I_RANGE, "range run": (0.0, np.inf)}
     rows, chosen, fitted_law = [], {}, None
     for name, I_range in ranges.items():
         try:
@@ -858,9 +856,8 @@ def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons)
     claims = []
     low, high = float(rheology["I"].min()), float(rheology["I"].max())
     try:
-        paper_range = (5e-4 * (1 - RANGE_SLACK), 0.1 * (1 + RANGE_SLACK))
-        line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=paper_range)
-        best, _ = select_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], I_range=paper_range)
+        line = fit_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], form="line", I_range=PAPER_I_RANGE)
+        best, _ = select_rheology(rheology["I"], rheology["mu"], rheology["mu_err"], I_range=PAPER_I_RANGE)
         note = (f"a line over the paper's range 5e-4 ≤ I ≤ 0.1; runs span {low:.2g}–{high:.2g} ({line.n} runs); "
                 f"the forms' AIC chooses: {best}")
         claims += [Claim("μ0", line.mu0, line.mu0_err, PAPER["mu0"], note=note),
@@ -897,5 +894,5 @@ def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
             "Each of the paper's claims against ours: agree or disagree at 2σ of our error bar ('>': ours must "
             "exceed the paper's value by 2σ; 'unresolved': neither, or fewer than 3 runs to give an error bar over runs). Ranking rows are means over the wall runs of "
             "the difference of two models' log errors in one region; error bars over runs from lmpgran.stats. "
-            f"A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
+            "A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
             _table(verdicts(claims, causes), ".2g")]
