@@ -27,7 +27,7 @@ nav:
       - lmpgran: api/lmpgran.md
       - lmpgran.scenes: api/scenes.md
       - lmpgran.stats: api/stats.md
-      - lmpgran.io: api/io.md
+      - lmpgran.rundir.dumps: api/io.md
       - lmpgran.analysis: api/analysis.md
       - lmpgran.continuum: api/continuum.md
 

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import lmpgran
 from lmpgran.analysis.contacts import ContactNetwork
-from lmpgran.decks import CONTACT_DUMP
-from lmpgran.engine import run
+from lmpgran.simulate.decks import CONTACT_DUMP
+from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear
 from lmpgran.stats import estimate
 

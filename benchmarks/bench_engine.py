@@ -22,7 +22,7 @@ try:
 except ModuleNotFoundError:  # run from a source checkout: python benchmarks/bench_engine.py
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from lmpgran.engine import execute, prepare_run_directory  # noqa: E402
+from lmpgran.simulate.engine import execute, prepare_run_directory  # noqa: E402
 from lmpgran.lammps_env import child_environment, lmp_executable, mpirun_executable  # noqa: E402
 from lmpgran.rundir import DECK_NAME  # noqa: E402
 from lmpgran.scenes import PlaneShear  # noqa: E402
@@ -65,7 +65,7 @@ def time_inprocess(workdir: Path, ranks: int = 1) -> float:
         execute(workdir, progress=True)
     else:
         subprocess.run([str(mpirun_executable()), "-np", str(ranks), sys.executable, "-m",
-                        "lmpgran.engine", str(workdir)], check=True, stdout=subprocess.DEVNULL,
+                        "lmpgran.simulate.engine", str(workdir)], check=True, stdout=subprocess.DEVNULL,
                        env=child_environment())
     return time.perf_counter() - started
 

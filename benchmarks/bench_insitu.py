@@ -33,7 +33,7 @@ except ModuleNotFoundError:  # run from a source checkout
 
 import lmpgran  # noqa: E402
 from lmpgran.analysis import JammedClusters, StripProfiles, VelocityGradient, run_together  # noqa: E402
-from lmpgran.engine import run  # noqa: E402
+from lmpgran.simulate.engine import run  # noqa: E402
 from lmpgran.rundir import RunDir  # noqa: E402
 from lmpgran.scenes import PlaneShear  # noqa: E402
 

@@ -24,7 +24,7 @@ except ModuleNotFoundError:  # run from a source checkout: python benchmarks/ben
 
 from bench_engine import fresh_copy, scene_of, time_raw  # noqa: E402
 
-from lmpgran.engine import prepare_run_directory  # noqa: E402
+from lmpgran.simulate.engine import prepare_run_directory  # noqa: E402
 from lmpgran.scenes import Numerics  # noqa: E402
 
 SETTINGS = {

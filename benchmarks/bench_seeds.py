@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from lmpgran import PlaneShear, run
-from lmpgran.thermo import steady_state
+from lmpgran.rundir.thermo import steady_state
 
 #: Strain per run at each I: the steady window then holds n_eff of about 30 (the correlation
 #: strain of mu at 400 grains is about 0.09 at I = 0.1 and 0.06 at I = 0.01, from a pilot run).

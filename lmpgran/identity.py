@@ -3,8 +3,8 @@
 Numbers are canonicalised first (every int and float as a float; bools stay bools), and keys
 are sorted, so PlaneShear(pressure=1) and PlaneShear(pressure=1.0) get one packing key, one
 default run directory and one study job. A scene's length is not part of its key (a run is
-extended, not rerun, when more is asked of it). Packings (lmpgran.packing), wall starts
-(lmpgran.walls), run directories (lmpgran.commands.simulate) and study jobs (lmpgran.study)
+extended, not rerun, when more is asked of it). Packings (lmpgran.simulate.packing), wall starts
+(lmpgran.scenes.walls), run directories (lmpgran.commands.simulate) and study jobs (lmpgran.study)
 all hash through :func:`key`.
 """
 from __future__ import annotations

@@ -21,6 +21,16 @@ from pathlib import Path
 
 from .lammps_env import info as lammps_info
 
+def _own_version() -> str:
+    try:
+        return metadata.version("lmpgran")
+    except metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"
+
+
+#: lmpgran's version, as installed (the one place it is read; ``lmpgran.__version__``).
+__version__ = _own_version()
+
 #: Distributions whose versions are recorded, as pip names them.
 LIBRARIES = ("numpy", "scipy", "MDAnalysis", "pandas", "pymbar")
 

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from lmpgran.engine import run
+from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear
 
 

@@ -1,4 +1,4 @@
-"""The speed-against-error studies (lmpgran.accuracy): shifts, their error bars, and what is proven.
+"""The speed-against-error studies (lmpgran.report.accuracy): shifts, their error bars, and what is proven.
 
 Known answers: the reference row's shift is zero with no error; a shift's error is the two
 runs' errors in quadrature; a setting is proven within a tolerance only when its shift plus

@@ -16,11 +16,11 @@ from lmpgran.analysis.contacts import (
     network,
     non_rattlers,
 )
-from lmpgran.decks import CONTACT_COLUMNS, contact_commands, contact_dump_commands, render_deck
+from lmpgran.simulate.decks import CONTACT_COLUMNS, contact_commands, contact_dump_commands, render_deck
 from lmpgran.rundir import CONTACT_DUMP
-from lmpgran.engine import resume, run
+from lmpgran.simulate.engine import resume, run
 from lmpgran.errors import InputError
-from lmpgran.io import DumpWarning, read_local_dump
+from lmpgran.rundir.dumps import DumpWarning, read_local_dump
 from lmpgran.lammps_env import lammps_module
 from lmpgran.scenes import Material, PlaneShear
 from lmpgran.stats import estimate

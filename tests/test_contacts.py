@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from lmpgran.decks import contact_commands
+from lmpgran.simulate.decks import contact_commands
 from lmpgran.lammps_env import lammps_module
 from lmpgran.scenes import Material
 

@@ -1,7 +1,7 @@
 """Deck rendering: only what the scene needs, and no way to inject a command."""
 import pytest
 
-from lmpgran.decks import lmp_number, render_deck, safe_file_name
+from lmpgran.simulate.decks import lmp_number, render_deck, safe_file_name
 from lmpgran.errors import InputError
 from lmpgran.scenes import Material, PlaneShear
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 import lmpgran
-from lmpgran.presets import preset
+from lmpgran.scenes.presets import preset
 from lmpgran.scenes import PlaneShear
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -10,11 +10,11 @@ import time
 
 import pytest
 
-from lmpgran.engine import latest_checkpoint, run
-from lmpgran.packing import PACKING_META, packing_key, prepare_packing
+from lmpgran.simulate.engine import latest_checkpoint, run
+from lmpgran.simulate.packing import PACKING_META, packing_key, prepare_packing
 from lmpgran.rundir import CHECKPOINTS, RunDir
 from lmpgran.scenes import PlaneShear
-from lmpgran.thermo import read_thermo
+from lmpgran.rundir.thermo import read_thermo
 
 pytestmark = pytest.mark.lammps
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from lmpgran.health import largest_overlap
+from lmpgran.simulate.health import largest_overlap
 
 
 def _lattice(n, spacing, diameter):

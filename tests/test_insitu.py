@@ -1,4 +1,4 @@
-"""In-situ analysis (lmpgran.insitu): the same numbers as the dump path, serial, on 2 ranks and
+"""In-situ analysis (lmpgran.analysis.insitu): the same numbers as the dump path, serial, on 2 ranks and
 across a SIGKILL and resume; its tables, their truncation on resume, and the scene option."""
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 
 import lmpgran
 from lmpgran.analysis import JammedClusters, StripProfiles, VelocityGradient, run_together
-from lmpgran.engine import latest_checkpoint, result_of, run
+from lmpgran.simulate.engine import latest_checkpoint, result_of, run
 from lmpgran.errors import InputError
-from lmpgran.insitu import load_analysis, read_table, truncate_insitu, write_part
+from lmpgran.analysis.insitu import load_analysis, read_table, truncate_insitu, write_part
 from lmpgran.rundir import CHECKPOINTS, RunDir
 from lmpgran.scenes import PlaneShear, scene_from_dict
 

@@ -10,7 +10,7 @@ from _dumps import COLUMNS, frame_text, lattice, write_dump
 
 import lmpgran
 from lmpgran.errors import InputError
-from lmpgran.io import POSITIONS, VELOCITIES, DumpWarning, unwrapped_positions
+from lmpgran.rundir.dumps import POSITIONS, VELOCITIES, DumpWarning, unwrapped_positions
 
 RATE = 0.02
 

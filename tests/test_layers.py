@@ -9,10 +9,10 @@ import pytest
 import lmpgran
 from lmpgran.commands.simulate import default_run_directory
 from lmpgran.identity import canonical, key, scene_key
-from lmpgran.packing import packing_key
+from lmpgran.simulate.packing import packing_key
 from lmpgran.scenes import Material, PlaneShear, Poiseuille
 from lmpgran.study import Job
-from lmpgran.walls import start_key
+from lmpgran.scenes.walls import start_key
 
 PACKAGE = Path(lmpgran.__file__).parent
 
@@ -78,8 +78,44 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_lmpgran_has_no_import_cycle():
     graph = import_graph()
     assert "lmpgran.scenes" in graph and "lmpgran.study.running" in graph  # the walk found the package
-    assert "lmpgran.engine" in graph["lmpgran.study.running"]  # and reads `from .. import engine`
+    assert "lmpgran.simulate.engine" in graph["lmpgran.study.running"]  # and reads `from .. import engine`
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+
+
+#: The stages, upstream first: a module may import its own stage and those before it, never one
+#: after. The kernel's modules are shared by every stage (lmpgran/__init__.py tells the same order).
+LAYERS = (
+    ("kernel", {"lmpgran.errors", "lmpgran.checks", "lmpgran.geometry", "lmpgran.identity", "lmpgran.stats",
+                "lmpgran.provenance", "lmpgran.lammps_env", "lmpgran.display"}),
+    ("scenes", "lmpgran.scenes"),
+    ("rundir", "lmpgran.rundir"),
+    ("analysis", "lmpgran.analysis"),
+    ("continuum", "lmpgran.continuum"),
+    ("simulate", "lmpgran.simulate"),
+    ("study", "lmpgran.study"),
+    ("report", "lmpgran.report"),
+    ("commands", "lmpgran.commands"),
+    ("cli", {"lmpgran.cli", "lmpgran"}),
+)
+
+
+def layer_of(module: str) -> int:
+    for index, (_, members) in enumerate(LAYERS):
+        if module in members if isinstance(members, set) else (module == members or module.startswith(members + ".")):
+            return index
+    raise AssertionError(f"{module} belongs to no layer of LAYERS: add it to one")
+
+
+def test_imports_flow_down_the_stages_only():
+    graph = import_graph()
+    upward = [f"{a} ({LAYERS[layer_of(a)][0]}) imports {b} ({LAYERS[layer_of(b)][0]})"
+              for a, targets in graph.items() for b in targets if layer_of(b) > layer_of(a)]
+    assert not upward, "\n".join(sorted(upward))
+
+
+def test_the_package_top_level_stays_small():
+    top = [p for p in PACKAGE.glob("*.py")]
+    assert len(top) <= 12, sorted(p.name for p in top)
 
 
 def test_the_base_layers_import_nothing_above_them():

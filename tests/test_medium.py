@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 
 from lmpgran.errors import InputError
-from lmpgran.presets import TABLE_1, preset
-from lmpgran.reproduce import (CAUSE_TO_MEASURE, MEDIUM, Claim, case_of, judge, plan_estimate,
+from lmpgran.scenes.presets import TABLE_1, preset
+from lmpgran.report.reproduce import (CAUSE_TO_MEASURE, MEDIUM, Claim, case_of, judge, plan_estimate,
                                ranking_claims, verdicts, workflow)
 from lmpgran.study import load_study
 from lmpgran.study.points import parse_overrides

@@ -7,7 +7,7 @@ L_y = A / (phi L_x) and the control's strain rate is eps_yy = d ln L_y / dt = -d
 import numpy as np
 import pytest
 
-from lmpgran.engine import run
+from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear
 from lmpgran.stats import estimate, statistical_inefficiency
 

@@ -12,8 +12,8 @@ import pytest
 
 import lmpgran
 from lmpgran import health
-from lmpgran.decks import render_deck
-from lmpgran.engine import (
+from lmpgran.simulate.decks import render_deck
+from lmpgran.simulate.engine import (
     checkpoint_step,
     execute,
     latest_checkpoint,
@@ -23,9 +23,9 @@ from lmpgran.engine import (
 )
 from lmpgran.rundir import CHECKPOINTS, EXECUTION_RECORD
 from lmpgran.errors import STOPPED_STATUS, InputError, LammpsError, SimulationError
-from lmpgran.io import load, unwrapped_positions
+from lmpgran.rundir.dumps import load, unwrapped_positions
 from lmpgran.scenes import Material, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
-from lmpgran.thermo import read_thermo
+from lmpgran.rundir.thermo import read_thermo
 
 pytestmark = pytest.mark.lammps
 
@@ -126,7 +126,7 @@ def test_stop_signal_inside_a_study_leaves_the_job_to_resume(tmp_path):
     import threading
 
     from lmpgran.errors import RunStopped
-    from lmpgran.packing import prepare_packing
+    from lmpgran.simulate.packing import prepare_packing
     from lmpgran.study import job_states, load_study, run_job
 
     path = tmp_path / "s.toml"
@@ -148,7 +148,7 @@ def test_stop_signal_inside_a_study_leaves_the_job_to_resume(tmp_path):
 def _cluster_length(workdir, scene):
     """<l> of the jammed clusters over the steady frames, with a five-block error bar."""
     from lmpgran.analysis.clusters import JammedClusters, mean_length
-    from lmpgran.thermo import Estimate
+    from lmpgran.rundir.thermo import Estimate
 
     universe = load(workdir / "dump.lammpstrj")
     strain = np.asarray(universe.trajectory.steps) * scene.shear_rate_value * scene.timestep
@@ -179,7 +179,7 @@ def test_sigkill_mid_run_resumes_to_the_results_of_an_uninterrupted_run(tmp_path
     done = cli("run", "--resume", str(workdir), "--no-progress")
     _, err = done.communicate(timeout=120)
     assert done.returncode == 0, err
-    resumed = lmpgran.engine.result_of(workdir)
+    resumed = lmpgran.simulate.engine.result_of(workdir)
     assert 0 < resumed.record["steps_run"] < scene.steps  # finished strain was not redone
     # Nothing missing, nothing twice.
     assert list(resumed.thermo["step"]) == list(whole.thermo["step"]) == expected_thermo_steps(scene)

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from lmpgran.reproduce import Plan, reproduce, scene_needs
+from lmpgran.report.reproduce import Plan, reproduce, scene_needs
 
 pytestmark = pytest.mark.lammps
 

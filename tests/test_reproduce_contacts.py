@@ -4,9 +4,9 @@ import pytest
 
 import lmpgran
 from lmpgran.analysis.contacts import ContactNetwork
-from lmpgran.engine import run
-from lmpgran.outputs import steady_frames
-from lmpgran.reproduce import contact_network_against_I, section_contacts
+from lmpgran.simulate.engine import run
+from lmpgran.simulate.results import steady_frames
+from lmpgran.report.reproduce import contact_network_against_I, section_contacts
 from lmpgran.rundir import RunDir
 from lmpgran.scenes import PlaneShear
 

@@ -16,8 +16,8 @@ import pytest
 import scipy
 
 import lmpgran
-from lmpgran.engine import resume
-from lmpgran.packing import prepare_packing
+from lmpgran.simulate.engine import resume
+from lmpgran.simulate.packing import prepare_packing
 from lmpgran.provenance import git_state
 from lmpgran.rundir import RunDir
 from lmpgran.scenes import PlaneShear

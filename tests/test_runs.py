@@ -8,14 +8,14 @@ import sys
 import numpy as np
 import pytest
 
-from lmpgran.decks import render_deck
-from lmpgran.engine import latest_checkpoint, resume, run
+from lmpgran.simulate.decks import render_deck
+from lmpgran.simulate.engine import latest_checkpoint, resume, run
 from lmpgran.lammps_env import lmp_executable
-from lmpgran.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
-from lmpgran.profiles import SHEAR_STRIP_COLUMNS, read_strips
+from lmpgran.simulate.packing import PRESSURE_TOLERANCE, loose_start, prepare_packing
+from lmpgran.analysis.profiles import SHEAR_STRIP_COLUMNS, read_strips
 from lmpgran.scenes import PlaneShear
 from lmpgran.stats import Estimate, estimate
-from lmpgran.thermo import read_thermo
+from lmpgran.rundir.thermo import read_thermo
 
 pytestmark = pytest.mark.lammps
 

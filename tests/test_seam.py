@@ -11,7 +11,7 @@ import pytest
 
 import lmpgran
 from lmpgran.analysis import StripProfiles
-from lmpgran.engine import run
+from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear
 from lmpgran.stats import estimate
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lmpgran.continuum import cases, compare
-from lmpgran.engine import run
+from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear, Poiseuille, ShearWithGravity
 
 #: Strips sheared well above the noise: |shear rate| above this fraction of the largest.

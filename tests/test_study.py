@@ -84,7 +84,7 @@ def test_quick_reduces_all_three():
 
 
 def test_presets_are_a_base_that_keys_override(tmp_path):
-    from lmpgran.presets import preset
+    from lmpgran.scenes.presets import preset
 
     path = study_file(tmp_path, "[study]\nname='x'\n[[case]]\npreset='pf-40-b'\ntime=600.0\n"
                                 "[[case]]\npreset='psg-30-a'\npreset_quick=true\n")
@@ -252,7 +252,7 @@ def test_done_jobs_are_never_rerun(tmp_path, monkeypatch):
     def no_run(*args, **kwargs):
         raise AssertionError("a done job was run again")
 
-    monkeypatch.setattr("lmpgran.engine.run", no_run)
+    monkeypatch.setattr("lmpgran.simulate.engine.run", no_run)
     run_job(study.jobs[0])
     assert run_local(study, workers=1, progress=False) == {}
     assert {j.key: j.directory.joinpath("run.json").stat().st_mtime_ns for j in study.jobs} == stamp

@@ -17,10 +17,10 @@ from lmpgran.continuum import cases, compare, cooperative, fit_local
 from lmpgran.continuum.calibrate import fit_nonlocal
 from lmpgran.continuum.figures import mean_lengths_figure, profiles_figure
 from lmpgran.errors import InputError
-from lmpgran.io import load
-from lmpgran.outputs import result_of
+from lmpgran.rundir.dumps import load
+from lmpgran.simulate.results import result_of
 from lmpgran.provenance import git_state
-from lmpgran.reproduce import plane_shear_clusters, section_provenance
+from lmpgran.report.reproduce import plane_shear_clusters, section_provenance
 from lmpgran.stats import Estimate
 from lmpgran.study import collect, find_study, load_study, open_study, run_job, write_manifest
 from lmpgran.study.rows import PROVENANCE_COLUMNS

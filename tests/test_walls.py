@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 
 from lmpgran.cli import main
-from lmpgran.decks import render_deck
-from lmpgran.engine import prepare_run_directory, resume, run
+from lmpgran.simulate.decks import render_deck
+from lmpgran.simulate.engine import prepare_run_directory, resume, run
 from lmpgran.errors import InputError
 from lmpgran.lammps_env import lammps_module, lmp_executable
-from lmpgran.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
-from lmpgran.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
+from lmpgran.scenes.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
+from lmpgran.analysis.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
 from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
 from lmpgran.stats import estimate
-from lmpgran.walls import FLOW, wall_layout
+from lmpgran.scenes.walls import FLOW, wall_layout
 
 #: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
 PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=2)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 
 import lmpgran
-from lmpgran.presets import preset
+from lmpgran.scenes.presets import preset
 from lmpgran.scenes import PlaneShear
 
 #: The example scenes whose decks the "Scenes and their decks" page shows.

@@ -15,10 +15,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
 
-from lmpgran.engine import run  # noqa: E402
-from lmpgran.io import POSITIONS, VELOCITIES, load  # noqa: E402
+from lmpgran.simulate.engine import run  # noqa: E402
+from lmpgran.rundir.dumps import POSITIONS, VELOCITIES, load  # noqa: E402
 from lmpgran.scenes import Poiseuille, ShearWithGravity  # noqa: E402
-from lmpgran.walls import wall_layout  # noqa: E402
+from lmpgran.scenes.walls import wall_layout  # noqa: E402
 
 HERE = Path(__file__).parent
 SCENES = {

@@ -22,7 +22,7 @@ from scipy import integrate, optimize, sparse
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
-from ..io import POSITIONS
+from ..rundir.dumps import POSITIONS
 from ..stats import Estimate, ratio_estimate
 from .neighbours import TriangulatedAnalysis, Triangulation
 

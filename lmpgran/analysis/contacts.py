@@ -38,12 +38,11 @@ import pandas as pd
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.mdamath import triclinic_vectors
 
-from ..decks import CONTACT_COLUMNS
 from ..errors import InputError
-from ..io import POSITIONS, LocalDump, read_local_dump
+from ..rundir.dumps import CONTACT_COLUMNS, POSITIONS, LocalDump, read_local_dump
 from ..stats import estimate, mean_over_time
 
-#: What each column of the contact dump holds, in the deck's order (see lmpgran.decks); all
+#: What each column of the contact dump holds, in the deck's order (see lmpgran.simulate.decks); all
 #: but ``dist`` (there for OVITO and for the overlaps) are read.
 ROLES = ("id1", "id2", "dist", "dx", "dy", "fn", "ftx", "fty")
 DEFAULT_COLUMNS = {role: name for role, name in zip(ROLES, CONTACT_COLUMNS) if role != "dist"}

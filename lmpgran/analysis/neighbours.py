@@ -22,7 +22,7 @@ from MDAnalysis.lib.mdamath import triclinic_vectors
 from scipy.spatial import Delaunay, QhullError
 
 from ..errors import InputError
-from ..io import POSITIONS, VELOCITIES
+from ..rundir.dumps import POSITIONS, VELOCITIES
 
 # Initial image layer, in mean grain spacings; enough for dense packings, grown if needed.
 PADDING_SPACINGS = 2.5
@@ -218,7 +218,7 @@ def _circumcircles(a, b, c):
 
 class Frame(NamedTuple):
     """One snapshot of the grains, as every triangulated analysis reads it: from a dump frame
-    (:func:`frame_of`) or from a running LAMMPS (:mod:`lmpgran.insitu`)."""
+    (:func:`frame_of`) or from a running LAMMPS (:mod:`lmpgran.analysis.insitu`)."""
 
     positions: np.ndarray  # (n, 2) float64, box frame, origin at the box corner
     velocities: np.ndarray  # (n, 2) float64
@@ -328,7 +328,7 @@ class TriangulatedAnalysis(AnalysisBase):
     It holds the grains and the Lees-Edwards shear rate, declares the parallel backends (each
     frame is independent), and checks the rate before the first frame is read. Subclasses
     call ``super()._prepare()``; each computes one frame with its ``frame_values(triangulation,
-    frame)``, a pure function of the frame's arrays that :mod:`lmpgran.insitu` calls on a
+    frame)``, a pure function of the frame's arrays that :mod:`lmpgran.analysis.insitu` calls on a
     running LAMMPS, and stores it with ``_store(values)``.
     """
 

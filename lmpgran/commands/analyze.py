@@ -54,7 +54,7 @@ def _frame_options(p) -> None:
 
 
 def _universe(args):
-    from .. import io
+    from ..rundir import dumps as io
 
     meta = {k: v for k, v in (("shear_rate", args.shear_rate), ("timestep", args.timestep)) if v is not None}
     with warnings.catch_warnings():

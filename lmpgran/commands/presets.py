@@ -1,7 +1,7 @@
 """`lmpgran presets`: the paper's Table 1 runs and their scaled-down variants."""
 from __future__ import annotations
 
-from ..presets import QUICK_HEIGHT, QUICK_TIME, table
+from ..scenes.presets import QUICK_HEIGHT, QUICK_TIME, table
 
 
 def register(subparsers) -> None:

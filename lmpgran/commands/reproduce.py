@@ -53,7 +53,7 @@ def _count(flag: str, text: str) -> int:
 
 
 def _reproduce(args) -> int:
-    from ..reproduce import FULL, MEDIUM, PLANS, QUICK, describe_estimate, plan_estimate, plan_studies, reproduce
+    from ..report.reproduce import FULL, MEDIUM, PLANS, QUICK, describe_estimate, plan_estimate, plan_studies, reproduce
 
     workers = _count("workers", args.workers)
     if args.study is not None:
@@ -78,8 +78,8 @@ def _reproduce(args) -> int:
 
 
 def _accuracy(args) -> int:
-    from .. import accuracy
-    from ..reproduce import _run_cluster_length
+    from ..report import accuracy
+    from ..report.reproduce import _run_cluster_length
 
     preset = accuracy.FULL if args.full else accuracy.MEDIUM if args.medium else accuracy.QUICK
     tables = accuracy.run_all(args.out, preset, ranks=_count("ranks", args.ranks), progress=True,

@@ -9,11 +9,11 @@ import os
 import time
 from pathlib import Path
 
-from ..decks import render_deck
-from ..engine import CHECKPOINT_SECONDS, extend, resume, run
+from ..simulate.decks import render_deck
+from ..simulate.engine import CHECKPOINT_SECONDS, extend, resume, run
 from ..identity import scene_key
 from ..errors import InputError
-from ..presets import PRESETS, preset
+from ..scenes.presets import PRESETS, preset
 from ..rundir import SCENE_FILE, RunDir
 from . import add_ranks, output_path
 from ..scenes import Material, PlaneShear, Scene, load_scene
@@ -220,7 +220,7 @@ def _extend(args) -> int:
 
 
 def _deck(args) -> int:
-    from ..engine import prepare_run_directory
+    from ..simulate.engine import prepare_run_directory
 
     scene = scene_from_args(args)
     if args.stdout:

@@ -5,7 +5,7 @@ import math
 import os
 
 from ..errors import InputError
-from ..recipes import recipe_for
+from ..simulate.kinds import recipe_for
 from .points import Job, Study
 
 #: Atom-steps per second per core for the plane-shear deck (pair granular, 2D, the affine y

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .. import lifeline
+from ..simulate import processes as lifeline
 from ..errors import InputError
 from .collect import analyze, collect
 from .points import Job, Study
@@ -21,7 +21,7 @@ def _local_worker(job: Job, ranks: int) -> tuple[str, str | None]:
 
 
 def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progress: bool = True) -> dict[str, str]:
-    """Run every unfinished job in a pool of ``workers`` processes (lmpgran.lifeline.worker_pool),
+    """Run every unfinished job in a pool of ``workers`` processes (lmpgran.simulate.processes.worker_pool),
     then analyse and collect. Returns the failures (of runs or of their analysis), by job label."""
     from concurrent.futures import as_completed
 

@@ -15,7 +15,7 @@ A study file has these tables (every other key is an error naming the key and th
                 deprecated name of ``ranks``)
 
 A job's table may set ``target_error`` (``"1%"`` or 0.01; and ``max_strain``) to run that
-state point to a precision of its mu (lmpgran.precision). The run length and the target are not
+state point to a precision of its mu (lmpgran.simulate.precision). The run length and the target are not
 part of a job's identity: a study asking for a longer run of a job extends the run it has.
 
 A job's table may name a Table 1 ``preset`` (``preset_quick = true``: its scaled-down variant):
@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from ..provenance import __version__
 from ..display import html_table
 from ..errors import InputError
 from ..identity import scene_key
@@ -61,7 +61,7 @@ STUDY_KEYS = {
     "resources": {"ranks", "ntasks", "time"},
 }
 MANIFEST = "jobs.json"
-#: The report layouts a study can ask its aggregation for (lmpgran.reproduce plans).
+#: The report layouts a study can ask its aggregation for (lmpgran.report.reproduce plans).
 REPORTS = ("quick", "medium", "full")
 _OVERRIDE_KEY = re.compile(r"^(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,63}:)?[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -182,7 +182,7 @@ def _scene(data: dict, where: str, overrides: dict[str, Any] | None = None, used
     data = dict(data)
     name, quick = data.pop("preset", None), data.pop("preset_quick", False)
     if name is not None:
-        from ..presets import preset
+        from ..scenes.presets import preset
 
         if not isinstance(quick, bool):
             raise InputError(f"{where}: preset_quick must be true or false, got {quick!r}")

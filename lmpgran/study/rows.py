@@ -45,7 +45,7 @@ def result_columns(results: dict[str, dict]) -> dict[str, Any]:
     return out
 
 
-#: The provenance of a run as table columns (see lmpgran.outputs for the record).
+#: The provenance of a run as table columns (see lmpgran.simulate.results for the record).
 PROVENANCE_COLUMNS = ("lmpgran_version", "commit", "dirty", "lammps_version", "host", "executions",
                       "wall_seconds", "core_seconds")
 

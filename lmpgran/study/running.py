@@ -16,12 +16,13 @@ import time
 import traceback
 from pathlib import Path
 
-from .. import __version__, engine
-from ..decks import render_deck
+from ..provenance import __version__
+from ..simulate import engine
+from ..simulate.decks import render_deck
 from ..errors import InputError, RunStopped, SimulationError
 from ..identity import scene_key
-from ..precision import lengthened
-from ..outputs import finish, result_of
+from ..simulate.precision import lengthened
+from ..simulate.results import finish, result_of
 from ..rundir import LOG_FILE, RESUME_LOG, RunDir, utc_now
 from .points import Job
 from .schedulers import current_batch_job, scheduler_alive
@@ -118,7 +119,7 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
         return finish(rundir.scene(), workdir)  # it ran to the end; only run.json is missing
     if launcher:
         # The engine resumes from a checkpoint if there is one (and starts afresh if not).
-        argv = shlex.split(launcher) + [sys.executable, "-m", "lmpgran.engine", str(workdir), "--no-progress",
+        argv = shlex.split(launcher) + [sys.executable, "-m", "lmpgran.simulate.engine", str(workdir), "--no-progress",
                                         "--resume"]
         try:
             _launch(job, argv, forward_stop=True)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import jinja2
 
-from .. import __version__
+from ..provenance import __version__
 from ..errors import InputError
 from ..rundir import write_json
 from .cost import ATOM_STEPS_PER_CORE_SECOND, job_cost

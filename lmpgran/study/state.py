@@ -12,10 +12,10 @@ from __future__ import annotations
 import socket
 from dataclasses import dataclass
 
-from ..precision import lengthened
+from ..simulate.precision import lengthened
 from ..rundir import RUN_RECORD, recorded_scene
 from .points import Job, Study
-from .. import lifeline
+from ..simulate import processes as lifeline
 from ..rundir import read_json
 from .schedulers import scheduler_alive
 

@@ -31,8 +31,8 @@ def cluster_length(job: Job) -> dict:
     models), so other scenes give no columns.
     """
     from ..analysis.clusters import JammedClusters, mean_length_estimate
-    from ..io import load
-    from ..outputs import steady_frames
+    from ..rundir.dumps import load
+    from ..simulate.results import steady_frames
 
     scene = job.scene
     if scene.kind != "plane-shear":
@@ -54,7 +54,7 @@ def model_errors(job: Job) -> dict:
     Wall scenes only (plane shear is homogeneous), from the profiles the run wrote.
     """
     from ..continuum.compare import compare
-    from ..profiles import read_profiles
+    from ..analysis.profiles import read_profiles
 
     if job.scene.kind == "plane-shear":
         return {}

@@ -1,4 +1,4 @@
-"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``lmpgran/templates/``.
+"""Scene -> LAMMPS deck text, rendered from the Jinja2 templates in ``templates/``.
 
 Every value reaches a deck through the ``lmp`` filter (finite numbers only) or as a checked
 file name, so nothing a user types can add a command to a deck.
@@ -13,16 +13,13 @@ from importlib import resources
 
 import jinja2
 
-from . import __version__
-from .errors import InputError
-from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
-from .rundir import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA
-from .scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
-from .walls import wall_layout
-
-#: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
-#: bond property), |x_i - x_j|, x_i - x_j, the normal force and the tangential force on i.
-CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
+from ..provenance import __version__
+from ..errors import InputError
+from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from ..rundir import CHECKPOINTS, CONTACT_DUMP, DECK_NAME, PACKING_DATA
+from ..rundir.dumps import CONTACT_COLUMNS
+from ..scenes import Material, PlaneShear, Poiseuille, Scene, ShearWithGravity
+from ..scenes.walls import wall_layout
 
 #: Neighbour skin of the packing preparation and of hand-built test decks, in d (a run's is its
 #: scene's numerics.skin): fixed, so that a packing does not depend on the settings of the run

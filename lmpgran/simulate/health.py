@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import SimulationError
+from ..errors import SimulationError
 
 #: Largest overlap, in mean diameters, that a healthy dense flow shows (P/E ~ 1e-3 at the
 #: paper's E = 1000 P; the worst contacts reach a few times that).

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import BOTTOM, FLOW, PROFILE_BIN, TOP, WALL_GRAIN_DIAMETER
-from .identity import key as identity_key
+from ..geometry import BOTTOM, FLOW, PROFILE_BIN, TOP, WALL_GRAIN_DIAMETER
+from ..identity import key as identity_key
 
 #: Solid fraction of the loose random start (random sequential addition jams near 0.55).
 LOOSE_SOLID_FRACTION = 0.45

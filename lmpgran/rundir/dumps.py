@@ -48,8 +48,12 @@ from MDAnalysis.lib.mdamath import triclinic_box
 from MDAnalysis.lib.util import store_init_arguments
 from MDAnalysis.topology.base import TopologyReaderBase
 
-from .errors import InputError
-from .rundir import RUN_RECORD
+from ..errors import InputError
+from . import RUN_RECORD
+
+#: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
+#: bond property), |x_i - x_j|, x_i - x_j, the normal force and the tangential force on i.
+CONTACT_COLUMNS = ("ParticleIdentifiers.A", "ParticleIdentifiers.B", "dist", "dx", "dy", "fn", "ftx", "fty")
 
 FORMAT = "LMPGRAN"
 POSITIONS = "positions64"

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .errors import InputError
-from .rundir import RUN_RECORD, RunDir, write_text
-from .outputs import steady_frames, transient_strain
-from .study.cost import ATOM_STEPS_PER_CORE_SECOND
+from ..provenance import __version__
+from ..errors import InputError
+from ..rundir import RUN_RECORD, RunDir, write_text
+from ..simulate.results import steady_frames, transient_strain
+from ..study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's values that the report checks (Kharel & Rognon: mu(I) fit, Fig. 4b, Eq. 12).
 #: The paper's I range for the mu(I) fits, with 1 % of slack at each end: a run set at an end
@@ -42,7 +42,7 @@ class Plan:
     studies: tuple[str, ...]
     profile_grains: int
     profile_strain: float
-    accuracy: str  # the accuracy preset (lmpgran.accuracy): "quick", "medium" or "full"
+    accuracy: str  # the accuracy preset (lmpgran.report.accuracy): "quick", "medium" or "full"
     rheology_case: str = "ps"
     cluster_case: str = "ps"
     profile_case: str | None = None  # None: the separate Fig. 1 run of profile_run
@@ -72,7 +72,7 @@ def workflow(name: str) -> Path:
 
 def plan_studies(plan: Plan, out: Path) -> list:
     """The plan's studies, with their jobs under ``out/study/<file stem>``."""
-    from .study import load_study
+    from ..study import load_study
 
     return [load_study(workflow(name), root=Path(out) / "study" / Path(name).stem) for name in plan.studies]
 
@@ -80,7 +80,7 @@ def plan_studies(plan: Plan, out: Path) -> list:
 def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
     """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate``, and the
     wall time on ``workers`` cores (ideal sharing, but never below the longest job)."""
-    from .study import estimate, run_complete
+    from ..study import estimate, run_complete
 
     rows = [(hours, run_complete(job)) for study in studies
             for job, hours in zip(study.jobs, estimate(study, plan.rate)["core_hours"])]
@@ -101,7 +101,7 @@ def describe_estimate(cost: dict) -> str:
 def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: bool, studies=None):
     """Load (and, with ``run``, run locally) the plan's studies under ``out/study``; ``studies``
     (already loaded, e.g. a submission's manifest) replace the plan's files."""
-    from .study import run_complete, run_local
+    from ..study import run_complete, run_local
 
     studies = plan_studies(plan, out) if studies is None else studies
     for study in studies:
@@ -119,8 +119,8 @@ def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: boo
 
 def profile_run(plan: Plan, out: Path, *, progress: bool):
     """Fig. 1: plane shear at I = 0.01 with stress strips and snapshots."""
-    from .engine import run
-    from .scenes import PlaneShear
+    from ..simulate.engine import run
+    from ..scenes import PlaneShear
 
     strain = plan.profile_strain
     scene = PlaneShear(grains=plan.profile_grains, inertial_number=0.01, strain=strain,
@@ -133,8 +133,8 @@ def profile_run(plan: Plan, out: Path, *, progress: bool):
 
 def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     """Per plane-shear run: I, mu, phi (with errors) and the jammed-cluster lengths."""
-    from .analysis.clusters import JammedClusters, mean_length_estimate
-    from .io import load
+    from ..analysis.clusters import JammedClusters, mean_length_estimate
+    from ..rundir.dumps import load
 
     rows = []
     for directory in job_dirs:
@@ -157,8 +157,8 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
 def wall_comparisons(job_dirs: list[tuple[str, Path]], fitted_law=None):
     """Each wall run's measured profile against the three models (Figs. 6-8), scored under the
     paper's law and, when given, the material's fitted law."""
-    from .continuum import LocalRheology, compare
-    from .profiles import read_profiles
+    from ..continuum import LocalRheology, compare
+    from ..analysis.profiles import read_profiles
 
     out = []
     for label, directory in job_dirs:
@@ -202,9 +202,9 @@ def _table(frame: pd.DataFrame, floatfmt: str = ".4g") -> str:
 
 def scene_needs() -> pd.DataFrame:
     """Every fix and compute of each scene's deck, with the comment that says why it is there."""
-    from .decks import render_deck
-    from .presets import preset
-    from .scenes import PlaneShear
+    from ..simulate.decks import render_deck
+    from ..scenes.presets import preset
+    from ..scenes import PlaneShear
 
     rows = []
     for label, scene in (("plane shear", PlaneShear(grains=1000)), ("PSG", preset("psg-30-a", quick=True)),
@@ -253,11 +253,11 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     if jobs is not None:
         warnings.warn("reproduce(jobs=...) is deprecated; use workers=", DeprecationWarning, stacklevel=2)
         workers = jobs
-    from .analysis import figures as analysis_figures
-    from .analysis.clusters import fit_length_scaling, fit_size_distribution
-    from .continuum import fit_local
-    from .continuum import figures as model_figures
-    from .study import run_complete
+    from ..analysis import figures as analysis_figures
+    from ..analysis.clusters import fit_length_scaling, fit_size_distribution
+    from ..continuum import fit_local
+    from ..continuum import figures as model_figures
+    from ..study import run_complete
 
     out = Path(out)
     figures = out / "figures"
@@ -270,7 +270,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     if plan.profile_case is None:
         fig1 = profile_run(plan, out, progress=progress)
     else:
-        from .outputs import result_of
+        from ..simulate.results import result_of
 
         fig1 = next((result_of(j.directory) for j in jobs_done if case_of(j) == plan.profile_case), None)
         if fig1 is None:
@@ -347,8 +347,8 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
 def section_provenance(records: list[dict]) -> list[str]:
     """Which code made the numbers: the runs of each lmpgran commit and LAMMPS version, their
     summed core time (every execution of a resumed run), and this report's own environment."""
-    from .provenance import environment
-    from .study.rows import provenance_columns
+    from ..provenance import environment
+    from ..study.rows import provenance_columns
 
     made = pd.DataFrame([provenance_columns(r) for r in records])
     if made.empty:
@@ -374,8 +374,8 @@ def section_provenance(records: list[dict]) -> list[str]:
 def section_fig1(result, figures: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
-    from .analysis import StripProfiles
-    from .io import load
+    from ..analysis import StripProfiles
+    from ..rundir.dumps import load
 
     stress = result.profiles
     universe = load(RunDir(result.workdir).dump)
@@ -410,11 +410,11 @@ def section_fig1(result, figures: Path) -> list[str]:
 
 
 def section_fig2(shear_dirs: list[Path], sweep: pd.DataFrame, figures: Path) -> list[str]:
-    from .analysis import figures as analysis_figures
-    from .analysis.clusters import jammed_clusters
-    from .analysis.kinematics import velocity_gradient, vorticity
-    from .analysis.neighbours import triangulate
-    from .io import load
+    from ..analysis import figures as analysis_figures
+    from ..analysis.clusters import jammed_clusters
+    from ..analysis.kinematics import velocity_gradient, vorticity
+    from ..analysis.neighbours import triangulate
+    from ..rundir.dumps import load
 
     lines = ["", "## Fig. 2: velocity-gradient maps, jammed triplets and vorticity", ""]
     for _, row in sweep.iloc[[0, -1]].iterrows():
@@ -451,7 +451,7 @@ def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
 
 
 def section_walls(comparisons, figures: Path, model_figures) -> list[str]:
-    from .continuum.compare import REGIONS
+    from ..continuum.compare import REGIONS
 
     lines = ["", "## Figs. 6–8: wall flows against the local, cooperative and cluster models", ""]
     if not comparisons:
@@ -478,7 +478,7 @@ def section_walls(comparisons, figures: Path, model_figures) -> list[str]:
 
 def section_calibration(comparisons, fitted_law) -> list[str]:
     """The cooperative A and the cluster prefactor k fitted on all wall profiles at once."""
-    from .continuum import LocalRheology, fit_nonlocal
+    from ..continuum import LocalRheology, fit_nonlocal
 
     if not comparisons:
         return []
@@ -510,7 +510,7 @@ def section_calibration(comparisons, fitted_law) -> list[str]:
 def section_rheology(sweep: pd.DataFrame):
     """The three forms of mu(I) over the paper's I range and over the range run; returns the
     report lines and the law of the form the runs support (over the range run)."""
-    from .continuum.rheology import select_rheology
+    from ..continuum.rheology import select_rheology
 
     ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": PAPER_I_RANGE, "range run": (0.0, np.inf)}
     rows, chosen, fitted_law = [], {}, None
@@ -542,8 +542,8 @@ def section_rheology(sweep: pd.DataFrame):
 def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
     """Per plane-shear run with a contact dump: I and the contact network over its steady
     snapshots (each ± from lmpgran.stats); and how many runs had no contact dump."""
-    from .analysis.contacts import ContactNetwork
-    from .io import load
+    from ..analysis.contacts import ContactNetwork
+    from ..rundir.dumps import load
 
     rows, skipped = [], 0
     for directory in job_dirs:
@@ -564,7 +564,7 @@ def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
 
 
 def section_contacts(job_dirs: list[Path], figures: Path) -> list[str]:
-    from .analysis import figures as analysis_figures
+    from ..analysis import figures as analysis_figures
 
     table, skipped = contact_network_against_I(job_dirs)
     lines = ["", "## Contact network against I", "",
@@ -590,7 +590,7 @@ def section_contacts(job_dirs: list[Path], figures: Path) -> list[str]:
 def cutoff_scaling(sweep: pd.DataFrame, size_fits: list):
     """α from the cutoffs ℓc ∝ I^−α of the runs whose cutoff is resolved (error bar below ℓc),
     weighted by their error bars; None with fewer than two such runs."""
-    from .analysis.clusters import fit_length_scaling
+    from ..analysis.clusters import fit_length_scaling
 
     cutoffs = [(row["I"], f.cutoff, f.cutoff_err) for (_, row), f in zip(sweep.iterrows(), size_fits)
                if f and f.cutoff_err < f.cutoff]
@@ -811,7 +811,7 @@ def mean_over_runs(values) -> tuple[float, float]:
     fewer than MIN_RUNS runs the error is nan and the claim stays unresolved."""
     from scipy.stats import norm, t
 
-    from .stats import estimate
+    from ..stats import estimate
 
     values = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
     if len(values) < MIN_RUNS:
@@ -824,7 +824,7 @@ def ranking_claims(comparisons) -> list[Claim]:
     """The paper's ranking of the models (Sect. 4: both nonlocal models beat the local law, and the
     cluster model's errors are similar to the cooperative one's), per region and per law, as the
     mean over wall runs of the differences of their log errors."""
-    from .continuum.compare import REGIONS
+    from ..continuum.compare import REGIONS
 
     claims = []
     if not comparisons:
@@ -851,7 +851,7 @@ def ranking_claims(comparisons) -> list[Claim]:
 
 def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons) -> list[Claim]:
     """Every claim of the verdicts table, from the measured tables and fits."""
-    from .continuum.rheology import fit_rheology, select_rheology
+    from ..continuum.rheology import fit_rheology, select_rheology
 
     claims = []
     low, high = float(rheology["I"].min()), float(rheology["I"].max())
@@ -877,7 +877,7 @@ def paper_claims(rheology: pd.DataFrame, alpha_grain, alpha_cutoff, comparisons)
 
 def read_causes(out: Path) -> dict[str, str]:
     """The measured causes of disagreements, by claim name, from ``out/causes.toml`` if present."""
-    from .scenes import read_toml
+    from ..scenes import read_toml
 
     path = Path(out) / "causes.toml"
     if not path.is_file():

@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ..provenance import __version__
 from .decks import PACKING_DT_FRACTION, render_packing_deck
-from .errors import InputError, RunStopped, SimulationError
-from .identity import key as identity_key
-from .lammps_env import lammps_module
-from .lifeline import STOP_SIGNAL, StopRequest
-from .rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
-from .scenes import PlaneShear
+from ..errors import InputError, RunStopped, SimulationError
+from ..identity import key as identity_key
+from ..lammps_env import lammps_module
+from .processes import STOP_SIGNAL, StopRequest
+from ..rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
+from ..scenes import PlaneShear
 
 PRESSURE_TOLERANCE = 0.02
 #: Kinetic energy per grain, in P d^2, below which the packing counts as at rest.

@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import lifeline
-from .engine import run
-from .outputs import RunResult
-from .rundir import atomic
-from .scenes import Material, PlaneShear
-from .stats import estimate
+from ..simulate import processes as lifeline
+from ..simulate.engine import run
+from ..simulate.results import RunResult
+from ..rundir import atomic
+from ..scenes import Material, PlaneShear
+from ..stats import estimate
 
 
 @dataclass(frozen=True)
@@ -126,8 +126,8 @@ def contact_law_speeds(out: Path, grains: int, *, steps: int = 2000, repeat: int
     import shutil
     import time
 
-    from .engine import execute, prepare_run_directory
-    from .scenes import CONTACT_LAWS
+    from ..simulate.engine import execute, prepare_run_directory
+    from ..scenes import CONTACT_LAWS
 
     out = Path(out)
     saved = out / "speeds.csv"
@@ -262,7 +262,7 @@ def snapshot_study(lengths, steps=(8, 4, 2, 1), per: str = "grain") -> pd.DataFr
 
     ``lengths`` is the per-frame list of cluster lengths (JammedClusters.results.lengths).
     """
-    from .analysis.clusters import mean_length_estimate
+    from ..analysis.clusters import mean_length_estimate
 
     rows = []
     for k in steps:
@@ -342,8 +342,8 @@ def continuum_grid_study(nodes=(101, 201, 401, 801, 1601, 3201), reference_nodes
     """Error of the nonlocal models against grid size, and their time per solve (PSG, PF)."""
     import time
 
-    from .continuum import cases
-    from .continuum.models import cluster, cooperative
+    from ..continuum import cases
+    from ..continuum.models import cluster, cooperative
 
     rows = []
     for geometry, (y, mu, P) in (("PSG H=60", cases.psg()), ("PF H=80", cases.poiseuille())):

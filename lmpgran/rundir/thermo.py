@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .rundir import write_text
-from .stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate_all
+from . import write_text
+from ..stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate_all
 
 THERMO_COLUMNS = ["step", "strain", "Pxx", "Pyy", "Pxy", "mu", "phi"]
 

@@ -34,12 +34,12 @@ import numpy as np
 import pandas as pd
 from MDAnalysis.analysis.results import Results
 
-from .analysis.clusters import cluster_results, jammed_clusters
-from .analysis.kinematics import gradient_results, velocity_gradient
-from .analysis.neighbours import Frame, triangulate_frame
-from .analysis.strips import STRIP_QUANTITIES, profile_results, strip_frame
-from .errors import InputError
-from .rundir import INSITU_TABLES, RunDir, atomic
+from .clusters import cluster_results, jammed_clusters
+from .kinematics import gradient_results, velocity_gradient
+from .neighbours import Frame, triangulate_frame
+from .strips import STRIP_QUANTITIES, profile_results, strip_frame
+from ..errors import InputError
+from ..rundir import INSITU_TABLES, RunDir, atomic
 
 _COMPONENTS = (("F_xx", 0, 0), ("F_xy", 0, 1), ("F_yx", 1, 0), ("F_yy", 1, 1))
 

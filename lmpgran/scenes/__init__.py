@@ -2,7 +2,7 @@
 
 Three scenes, registered in SCENES by their ``kind``: ``plane-shear`` (:class:`PlaneShear`,
 Lees-Edwards), ``psg`` (:class:`ShearWithGravity`) and ``pf`` (:class:`Poiseuille`), the last
-two between rough walls with the groups of the paper's Table 1 (see ``lmpgran.presets``).
+two between rough walls with the groups of the paper's Table 1 (see ``lmpgran.scenes.presets``).
 
 Units: mean grain diameter d = 1, grain density rho = 1, reference pressure P = 1, so times are
 in d*sqrt(rho/P) and stresses (force per length, in 2D) in P. The inertial number is
@@ -14,7 +14,7 @@ k_t = k_n * stiffness_ratio, with Coulomb friction mu_g and a normal dashpot tun
 restitution coefficient is exactly e for every pair of sizes.
 
 Scenes are inert data: validation and the run schedule (steps, intervals) only. What a scene
-kind needs to run (its start, thermo columns, steady report) is its recipe, in lmpgran.recipes.
+kind needs to run (its start, thermo columns, steady report) is its recipe, in lmpgran.simulate.kinds.
 Numbers are stored as floats, so PlaneShear(pressure=1) and PlaneShear(pressure=1.0) are one
 scene with one identity (lmpgran.identity).
 """
@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
-from .geometry import (LAYER_SOLID_FRACTION, MIN_HEIGHT, PROFILE_BIN, PROFILE_SUBSTRIPS,  # noqa: F401
+from ..errors import InputError
+from ..geometry import (LAYER_SOLID_FRACTION, MIN_HEIGHT, PROFILE_BIN, PROFILE_SUBSTRIPS,  # noqa: F401
                        WALL_GRAIN_DIAMETER, mean_disc_area)
 
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
@@ -274,7 +274,7 @@ class PlaneShear:
     ``thermo_strain`` is the interval between thermo samples (each an average over the interval),
     ``dump_strain`` the interval between dumped snapshots (None: no dump), ``transient_strain``
     the start-up strain excluded from the steady averages (None: detected on the mu series, see
-    :func:`lmpgran.thermo.steady_state`; the strain used is in run.json's ``transient``), ``profile_strain`` the block length
+    :func:`lmpgran.rundir.thermo.steady_state`; the strain used is in run.json's ``transient``), ``profile_strain`` the block length
     of in-situ strip stress profiles across y (None: no profiles; Fig. 1c of the paper).
     ``contact_strain`` is the interval between dumps of the contact network (every contact's
     grain ids, branch vector and forces, ``dump local``; None: no contact dump).
@@ -284,7 +284,7 @@ class PlaneShear:
     until ``max_strain`` (default MAX_STRAIN_FACTOR x ``strain``, fixed when the scene is
     made). ``strain`` is then the first length tried. Neither they nor ``strain`` are part of
     the scene's identity (lmpgran.identity): a run can be extended.
-    ``analysis_strain`` is the interval of in-situ analysis (lmpgran.insitu: velocity gradient,
+    ``analysis_strain`` is the interval of in-situ analysis (lmpgran.analysis.insitu: velocity gradient,
     jammed clusters and strip profiles computed by the in-process runner from LAMMPS's arrays,
     no dump; None: none); ``analysis_grains`` which of those samples also keep the per-grain
     F: every k-th sample (an integer k) or the samples at the listed steps (None: none).
@@ -483,7 +483,7 @@ class PlaneShear:
     def to_dict(self) -> dict:
         return _to_dict(self)
 
-    # The run's progress, in strain (see lmpgran.recipes for the rest of what the engine asks).
+    # The run's progress, in strain (see lmpgran.simulate.kinds for the rest of what the engine asks).
     @property
     def progress_total(self) -> float:
         return self.strain
@@ -648,7 +648,7 @@ class _WallFlow:
     def to_dict(self) -> dict:
         return _to_dict(self)
 
-    # The run's progress, in time (see lmpgran.recipes for the rest of what the engine asks).
+    # The run's progress, in time (see lmpgran.simulate.kinds for the rest of what the engine asks).
     @property
     def progress_total(self) -> float:
         return self.time

@@ -12,11 +12,11 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from .errors import InputError
+from ..errors import InputError
 from .packing import prepare_packing
-from .profiles import WALL_THERMO_COLUMNS, shear_report, wall_report, wall_summary
-from .thermo import THERMO_COLUMNS, steady_state
-from .walls import wall_layout, write_start
+from ..analysis.profiles import WALL_THERMO_COLUMNS, shear_report, wall_report, wall_summary
+from ..rundir.thermo import THERMO_COLUMNS, steady_state
+from ..scenes.walls import wall_layout, write_start
 
 
 class PlaneShearRecipe:

@@ -12,7 +12,7 @@ A run directory holds everything about one run::
     profiles.parquet  their average over the steady window
     dump.lammpstrj    snapshots, when the scene asks for them
     contacts.lammpstrj   the contact network (dump local), when a plane shear asks for it
-    in_situ/<table>.<step>.parquet  in-situ analysis (lmpgran.insitu), when a plane shear
+    in_situ/<table>.<step>.parquet  in-situ analysis (lmpgran.analysis.insitu), when a plane shear
                       asks for it: each part holds a table's rows up to the step in its name
     checkpoint.[ab].restart   the last two checkpoints (each complete: written under a
                       pending name, checked healthy, then renamed over the older one)
@@ -46,9 +46,9 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .errors import InputError
-from .identity import scene_key
-from .scenes import Scene, scene_from_dict
+from ..errors import InputError
+from ..identity import scene_key
+from ..scenes import Scene, scene_from_dict
 
 SCENE_FILE = "scene.json"
 DECK_NAME = "deck.lmp"
@@ -60,7 +60,7 @@ PROFILES_FILE = "profiles.parquet"
 DUMP_FILE = "dump.lammpstrj"
 #: The contact network (``dump local``), when a plane shear asks for it.
 CONTACT_DUMP = "contacts.lammpstrj"
-#: In-situ analysis (lmpgran.insitu): a directory of Parquet parts, one per table and flush,
+#: In-situ analysis (lmpgran.analysis.insitu): a directory of Parquet parts, one per table and flush,
 #: named by the last step they hold (zero-padded, so that names sort by step).
 INSITU_DIR = "in_situ"
 INSITU_TABLES = ("samples", "clusters", "strips", "grains")

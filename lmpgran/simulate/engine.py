@@ -2,26 +2,26 @@
 
 The engine drives LAMMPS and does nothing else: it prepares a run directory
 (lmpgran.rundir names its files), runs the deck there and records how the execution went;
-writing run.json and reading the results back is lmpgran.outputs' job (``finish``, ``result_of``
+writing run.json and reading the results back is lmpgran.simulate.results' job (``finish``, ``result_of``
 are re-exported here, as ``run`` returns through them).
 
 The scene gives its steps, timestep and progress (``progress_per_step``, ``progress_total``);
-its recipe (lmpgran.recipes) the progress variable's name, the variable that shows a blow-up
+its recipe (lmpgran.simulate.kinds) the progress variable's name, the variable that shows a blow-up
 (``watch_variable``) and how to write its start configuration (``write_start``).
 
 The run goes in chunks so that progress (in strain or time, with ETA) can be shown; chunks
 continue one LAMMPS run (``run N upto start S0 stop S pre no``) so the trajectory is the one
-``lmp -in`` gives. Between chunks the engine watches the run's health (lmpgran.health),
+``lmp -in`` gives. Between chunks the engine watches the run's health (lmpgran.simulate.health),
 checkpoints on the scene's interval and on wall time, and stops cleanly on SIGUSR1. When the
 scene asks for in-situ analysis, chunks also end on its sampling steps, where the engine hands
-LAMMPS to lmpgran.insitu (``InSitu.sample``), and each checkpoint writes its rows.
+LAMMPS to lmpgran.analysis.insitu (``InSitu.sample``), and each checkpoint writes its rows.
 
 After a crash (SIGKILL, node failure, time limit) :func:`resume` continues from the last
 checkpoint: outputs written after it are cut back (:func:`prepare_resume`) and rewritten, so
 no thermo row or dump frame is missing or written twice.
 
 A run's length is its scene's ``strain`` (or ``time``) in scene.json, and nothing else: a
-run to a precision (``target_error``, lmpgran.precision) lengthens it there each time it
+run to a precision (``target_error``, lmpgran.simulate.precision) lengthens it there each time it
 reaches its end short of the target, and :func:`extend` lengthens a finished run, which
 continues from the checkpoint every run writes on its last whole output interval.
 """
@@ -42,20 +42,21 @@ import threading
 import time
 from pathlib import Path
 
-from . import health, lifeline
+from . import health
+from . import processes as lifeline
 from .decks import render_deck
-from .errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
-from .insitu import InSitu, truncate_insitu
-from .lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
-from .identity import scene_key
-from .outputs import RunResult, finish, result_of
+from ..errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
+from ..analysis.insitu import InSitu, truncate_insitu
+from ..lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
+from ..identity import scene_key
+from .results import RunResult, finish, result_of
 from .precision import lengthened, next_strain
-from .profiles import truncate_strips
-from .recipes import recipe_for
-from .rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, ExecutionClock, RunDir, promote,
+from ..analysis.profiles import truncate_strips
+from .kinds import recipe_for
+from ..rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, ExecutionClock, RunDir, promote,
                      read_json, read_scene, write_json)
-from .scenes import Scene
-from .thermo import read_thermo, truncate_thermo
+from ..scenes import Scene
+from ..rundir.thermo import read_thermo, truncate_thermo
 
 __all__ = ["run", "resume", "extend", "reopen", "execute", "prepare_run_directory", "prepare_resume", "finish", "result_of",
            "RunResult", "raise_outcome", "forwarding_stop_signal"]
@@ -605,7 +606,7 @@ def forwarding_stop_signal(proc: subprocess.Popen | None):
 
 def _execute_mpi(workdir: Path, ranks: int, *, resume: bool, progress: bool,
                  checkpoint_seconds: float) -> None:
-    cmd = [str(mpirun_executable()), "-np", str(ranks), sys.executable, "-m", "lmpgran.engine",
+    cmd = [str(mpirun_executable()), "-np", str(ranks), sys.executable, "-m", "lmpgran.simulate.engine",
            str(workdir), "--checkpoint-seconds", repr(float(checkpoint_seconds))]
     if resume:
         cmd.append("--resume")
@@ -640,12 +641,12 @@ def raise_outcome(workdir: Path) -> None:
 
 
 def _worker_main(argv: list[str] | None = None) -> int:
-    """Entry point of each MPI rank: ``python -m lmpgran.engine WORKDIR``.
+    """Entry point of each MPI rank: ``python -m lmpgran.simulate.engine WORKDIR``.
 
     An error that stops the run is handed to the launcher through OUTCOME_FILE, so that it
     reaches the user as the same one-line error as a serial run's.
     """
-    parser = argparse.ArgumentParser(prog="python -m lmpgran.engine")
+    parser = argparse.ArgumentParser(prog="python -m lmpgran.simulate.engine")
     parser.add_argument("workdir", type=Path)
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--no-progress", action="store_true")

@@ -26,8 +26,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .errors import InputError
-from .scenes import Material, Poiseuille, ShearWithGravity
+from ..errors import InputError
+from . import Material, Poiseuille, ShearWithGravity
 
 FULL_TIME = 5000.0
 PROFILE_TIME = 50.0

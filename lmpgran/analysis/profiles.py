@@ -42,10 +42,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
-from .rundir import PACKING_DATA, PROFILES_FILE, STRIPS_FILE, atomic, write_text
-from .stats import Estimate, estimate_all, mean_over_time
-from .walls import wall_layout
+from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
+from ..rundir import PACKING_DATA, PROFILES_FILE, STRIPS_FILE, atomic, write_text
+from ..stats import Estimate, estimate_all, mean_over_time
+from ..scenes.walls import wall_layout
 
 WALL_THERMO_COLUMNS = ["step", "time", "gap", "vx", "Fx_top", "Fy_top", "Fx_bottom", "Fy_bottom"]
 STRIP_COLUMNS = ["bin", "y_box", "count", "area", "mass", "flow_mass", "px", "s_xx", "k_yy", "k_xy",

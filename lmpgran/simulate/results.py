@@ -20,17 +20,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .display import html_table
-from .errors import InputError, SimulationError
+from ..provenance import __version__
+from ..display import html_table
+from ..errors import InputError, SimulationError
 from .precision import report as precision_report, summary_line
-from .profiles import read_profiles
-from .provenance import environment
-from .recipes import recipe_for
-from .rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene, utc_now
-from .scenes import Scene
-from .stats import Estimate
-from .thermo import read_thermo
+from ..analysis.profiles import read_profiles
+from ..provenance import environment
+from .kinds import recipe_for
+from ..rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene, utc_now
+from ..scenes import Scene
+from ..stats import Estimate
+from ..rundir.thermo import read_thermo
 
 
 @dataclass

@@ -20,7 +20,7 @@ import math
 
 import pandas as pd
 
-from .stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate
+from ..stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate
 
 #: The steady window asked for is this much longer than the 1/sqrt(length) law says.
 MARGIN = 1.2

@@ -1,0 +1,1 @@
+"""Value checks shared by every stage: one spelling of each allowed range."""

@@ -1,0 +1,1 @@
+"""Running a scene: its kind, its LAMMPS deck, its packing, the run lifecycle and its launchers."""
