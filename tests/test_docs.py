@@ -68,3 +68,18 @@ def test_decks_on_the_scenes_page_are_todays(site):
         deck = lmpgran.render_deck(scene).text
         for line in deck.splitlines():
             assert line.strip() in page, line
+
+
+def test_the_home_page_quick_start_is_the_readmes(site):
+    """docs/index.md takes its quick start from README.md at build time: one source, no drift."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    from mkdocs_hooks import readme_section
+
+    page = text(site / "index.html")
+    for heading in ("The two commands", "A first session"):
+        for line in readme_section(heading).splitlines():
+            if line.startswith("lmpgran ") or line.startswith("python3 -m venv"):
+                assert line.strip() in page, line
+    assert "(docs/" not in readme_section("A first session", "## A first session\nsee [x](docs/x.md)\n")
+    with pytest.raises(KeyError, match="no section"):
+        readme_section("No such heading")
