@@ -38,8 +38,12 @@ class FrameClusters(NamedTuple):
     mean_relative_speed: float  # ⟨|Δv|⟩ over neighbour pairs
 
 
-def jammed_clusters(triangulation: Triangulation) -> FrameClusters:
-    """Jammed triplets and cluster sizes of one triangulated frame."""
+def jammed_clusters(triangulation: Triangulation, threshold=None) -> FrameClusters:
+    """Jammed triplets and cluster sizes of one triangulated frame.
+
+    ``threshold``: the speed below which a triplet's |Δv|max is jammed, one per triplet (for a
+    local ⟨|Δv|⟩ in a wall flow, :mod:`.cluster_strips`); by default the paper's ⟨|Δv|⟩ of the
+    whole frame."""
     tri = triangulation
     t = tri.triangles
     v = tri.velocities[t]
@@ -47,7 +51,7 @@ def jammed_clusters(triangulation: Triangulation) -> FrameClusters:
     dv_max = pair_speeds.max(axis=1)
     _, dv = tri.edge_vectors()
     mean_speed = float(np.linalg.norm(dv, axis=1).mean())
-    jammed = dv_max < mean_speed
+    jammed = dv_max < (mean_speed if threshold is None else threshold)
 
     jammed_t = t[jammed]
     m = len(jammed_t)
