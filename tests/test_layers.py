@@ -78,7 +78,7 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_lmpgran_has_no_import_cycle():
     graph = import_graph()
     assert "lmpgran.scenes" in graph and "lmpgran.study.running" in graph  # the walk found the package
-    assert "lmpgran.simulate.engine" in graph["lmpgran.study.running"]  # and reads `from .. import engine`
+    assert "lmpgran.simulate.lifecycle" in graph["lmpgran.study.running"]  # and reads `from .. import lifecycle`
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
 
 

@@ -107,7 +107,7 @@ def test_sigusr1_checkpoints_stops_and_resumes(tmp_path, ranks):
     assert proc.returncode == STOPPED_STATUS
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("lmpgran: stopped: SIGUSR1 received")
-    assert f"lmpgran run --resume {workdir}" in lines[0]
+    assert f"lmpgran resume {workdir}" in lines[0]
     assert not (workdir / "run.json").exists()
     name, step = latest_checkpoint(workdir)
     assert 0 < step < scene.steps and f"step {step} of" in lines[0]
@@ -166,7 +166,9 @@ def test_sigkill_mid_run_resumes_to_the_results_of_an_uninterrupted_run(tmp_path
     proc = cli("run", "plane-shear", "--grains", "400", "--I", "0.1", "--strain", "3", "--transient", "1",
                "--dump-strain", "0.1", "--checkpoint-strain", "0.5", "--seed", "5", "--out", str(workdir),
                "--no-progress")
-    wait_for(lambda: (workdir / CHECKPOINTS[0]).exists())
+    # A checkpoint is committed when its record is written, after the restart file is renamed
+    # into place: waiting for the file alone read it in between ("no readable record of it").
+    wait_for(lambda: (workdir / CHECKPOINTS[0]).with_suffix(".json").exists())
     # Mid-chunk: a frame past the checkpoint is on disk (a fixed 0.2 s sleep raced the load).
     wait_for(lambda: max(dump_steps(workdir / "dump.lammpstrj")) > latest_checkpoint(workdir)[1])
     proc.kill()

@@ -30,7 +30,7 @@ from .decks import PACKING_DT_FRACTION, render_packing_deck
 from ..errors import InputError, RunStopped, SimulationError
 from ..identity import key as identity_key
 from ..lammps_env import lammps_module
-from .processes import STOP_SIGNAL, StopRequest
+from .processes import StopRequest
 from ..rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
 from ..scenes import PlaneShear
 
@@ -150,11 +150,11 @@ def _compress(scene: PlaneShear, workdir: Path) -> dict:
 
 def _compress_chunks(lmp, scene: PlaneShear, max_chunks: int, stop: StopRequest) -> dict:
     """Run the compression chunk by chunk until the pressure holds and the grains rest; stop
-    between chunks on STOP_SIGNAL (the packing is left unfinished, nothing to resume)."""
+    between chunks on a stop signal (the packing is left unfinished, nothing to resume)."""
     for chunk in range(1, max_chunks + 1):
         lmp.command(f"run {CHUNK_STEPS}")
         if stop.received:
-            raise RunStopped(f"{STOP_SIGNAL.name} received while preparing the packing (step "
+            raise RunStopped(f"{stop.signal_name} received while preparing the packing (step "
                              f"{chunk * CHUNK_STEPS}); nothing was run yet, so run the command again")
         pxx, pyy = lmp.extract_variable("Pxx"), lmp.extract_variable("Pyy")
         ke = lmp.extract_variable("ke_per_grain")

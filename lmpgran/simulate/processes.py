@@ -1,7 +1,9 @@
 """Signals between lmpgran and its processes: children die with their parent, and a stop request.
 
-The stop request: STOP_SIGNAL (Slurm's pre-timeout warning), recorded by :class:`StopRequest`
-for the next point where a run (or a packing) can stop cleanly.
+The stop request: STOP_SIGNAL (Slurm's pre-timeout warning), SIGTERM (what a scheduler sends
+at the time limit, and ``kill``'s default) or SIGINT (Ctrl-C), recorded by :class:`StopRequest`
+for the next point where a run (or a packing) can stop cleanly: a checkpoint, then exit 75. A
+second SIGINT interrupts at once.
 
 A child (mpirun, or a study pool worker) starts in its own process group with a kernel death
 signal (``prctl(PR_SET_DEATHSIG)``), and every process lmpgran runs in it (each MPI rank,
@@ -21,6 +23,9 @@ import threading
 
 #: Slurm's pre-timeout warning (sbatch --signal=B:USR1@120): checkpoint and stop.
 STOP_SIGNAL = signal.SIGUSR1
+#: Every signal that asks a run to checkpoint and stop: Slurm sends SIGTERM at the time limit
+#: (then SIGKILL after KillWait), a user SIGINT.
+STOP_SIGNALS = (signal.SIGUSR1, signal.SIGTERM, signal.SIGINT)
 #: The environment variables that tell a child which lmpgran process it lives for, and
 #: that process's group (a child kills its own group only if lmpgran made it).
 LAUNCHER_ENV = "LMPGRAN_LAUNCHER_PID"
@@ -93,25 +98,34 @@ def watch_launcher(pid: int | None = None, launcher_group: int | None = None, *,
 
 
 class StopRequest:
-    """Records STOP_SIGNAL (Slurm's pre-timeout warning) for the end of the current chunk."""
+    """Records a stop signal (any of STOP_SIGNALS) for the end of the current chunk;
+    ``signal_name`` is the one received. A second SIGINT raises KeyboardInterrupt at once
+    (the user would rather lose the last chunk than wait for it)."""
 
     def __init__(self):
         self.received = False
-        self._previous = None
+        self.signal_name = STOP_SIGNAL.name
+        self._previous = {}
 
     def __enter__(self):
-        # Signal handlers can only be set from the main thread; elsewhere the signal keeps
-        # its default action.
+        # Signal handlers can only be set from the main thread; elsewhere the signals keep
+        # their default action.
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(STOP_SIGNAL, self._handle)
+            for signum in STOP_SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._handle)
         return self
 
     def _handle(self, signum, frame):
+        if self.received and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if not self.received:
+            self.signal_name = signal.Signals(signum).name
         self.received = True
 
     def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(STOP_SIGNAL, self._previous)
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous = {}
 
 
 @contextlib.contextmanager

@@ -105,13 +105,13 @@ def provenance_record(scene: Scene, rundir: RunDir, executed: dict) -> dict:
     }
 
 
-def finish(scene: Scene, workdir: str | Path) -> RunResult:
+def finish(scene: Scene, workdir: str | Path | RunDir) -> RunResult:
     """Write run.json (and the steady profiles) of a run whose execution reached its last step.
 
     For runners other than :func:`run` (e.g. a site's ``lmp`` on the standalone deck): they
     write EXECUTION_RECORD first, then call this.
     """
-    rundir = RunDir(workdir)
+    rundir = workdir if isinstance(workdir, RunDir) else RunDir(workdir)
     workdir = rundir.path
     executed = rundir.execution()
     if executed is None:
@@ -150,9 +150,9 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
                      profiles=read_profiles(workdir))
 
 
-def result_of(workdir: str | Path) -> RunResult:
+def result_of(workdir: str | Path | RunDir) -> RunResult:
     """The result of a finished run directory."""
-    rundir = RunDir(workdir)
+    rundir = workdir if isinstance(workdir, RunDir) else RunDir(workdir)
     workdir = rundir.path
     record = rundir.record()
     if record is None:
