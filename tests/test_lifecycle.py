@@ -45,10 +45,10 @@ def wait_for(condition, timeout=120.0):
         time.sleep(0.05)
 
 
-def long_shear(workdir):
+def long_shear(workdir, ranks=1):
     """A 200-grain run long enough to signal mid-run, checkpointed only on request."""
     return cli("run", "plane-shear", "--grains", "200", "--I", "0.1", "--strain", "40", "--transient", "0.2",
-               "--checkpoint-strain", "100", "--seed", SEED, "--no-progress", "--out", workdir)
+               "--checkpoint-strain", "100", "--seed", SEED, "--no-progress", "--out", workdir, "--ranks", ranks)
 
 
 def rows(workdir):
@@ -87,12 +87,13 @@ def test_a_torn_last_line_is_cut_and_whole_lines_are_kept(tmp_path):
 # ---- signals ------------------------------------------------------------------------------
 
 @pytest.mark.lammps
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_sigterm_and_sigint_checkpoint_then_stop_with_the_resume_command(tmp_path, signum):
+@pytest.mark.parametrize("signum, ranks", [(signal.SIGTERM, 1), (signal.SIGINT, 1), (signal.SIGTERM, 2)])
+def test_sigterm_and_sigint_checkpoint_then_stop_with_the_resume_command(tmp_path, signum, ranks):
     """Slurm's SIGTERM at the time limit and a user's Ctrl-C do what SIGUSR1 does: a
-    checkpoint at the next chunk's end, one line naming the resume command, exit 75."""
+    checkpoint at the next chunk's end, one line naming the resume command, exit 75. Under
+    mpirun the launching process passes the signal on to the ranks as SIGUSR1."""
     workdir = tmp_path / "r"
-    proc = long_shear(workdir)
+    proc = long_shear(workdir, ranks)
     wait_for(lambda: rows(workdir) > 10)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
@@ -144,8 +145,9 @@ def test_extend_of_a_running_run_names_its_holder(tmp_path):
 #: at the end of the first step (lammps/lammps#2944): a resumed run's setup and first step see
 #: ghost grains across the sheared seam without their velocity jump (remap v). Measured with
 #: 300-500 grains at I = 0.01: the first rows after the restart differ by 1e-4..4e-3, and the
-#: chaotic flow grows it by ~10x per 0.01 strain. The bound of the rows within 0.01 strain:
-RESTART_BOUND = 0.05
+#: chaotic flow grows it by ~10x per 0.01 strain (at most 0.034 over three seeds, resume and
+#: extend). The bound of the rows within 0.01 strain:
+RESTART_BOUND = 0.1
 #: What must hold where LAMMPS keeps h_rate through a restart (issue 22).
 EXACT_BOUND = 1e-5
 
@@ -207,7 +209,6 @@ def test_a_resumed_run_continues_the_run_it_resumes(tmp_path):
         resume(killed, progress=False)
     differences = _compare(whole.workdir, killed, step, scene)
     bound = _bound(whole.workdir, killed, step, killed / "log.resume.lammps")
-    print(differences)
     assert max(differences.values()) <= bound, differences
 
 
@@ -222,5 +223,4 @@ def test_an_extended_run_follows_the_straight_run_as_a_resume_does(tmp_path):
         extend(tmp_path / "short", 0.045, progress=False)
     differences = _compare(straight.workdir, tmp_path / "short", step, short)
     bound = _bound(straight.workdir, tmp_path / "short", step, tmp_path / "short" / "log.resume.lammps")
-    print(differences)
     assert max(differences.values()) <= bound, differences

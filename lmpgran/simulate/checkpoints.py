@@ -20,6 +20,7 @@ from ..lammps_env import lammps_module
 from ..rundir import CHECKPOINTS, PENDING_CHECKPOINT, RunDir, promote, read_json
 from ..rundir.thermo import truncate_thermo
 from ..scenes import Scene
+from .decks import Deck, render_deck
 from .kinds import recipe_for
 
 #: Free bytes a disk must still have after a checkpoint, or that checkpoint may be short (a
@@ -30,6 +31,16 @@ MIN_FREE_BYTES = 1 << 20
 def as_rundir(where: str | Path | RunDir) -> RunDir:
     """The RunDir handle of ``where`` (one is passed on as it is)."""
     return where if isinstance(where, RunDir) else RunDir(where)
+
+
+def run_deck(rundir: RunDir, scene: Scene, restart: str | None = None, *, write: bool = True) -> Deck:
+    """The one rendering of a run's deck: the standalone deck.lmp from the start, or the resume
+    deck that continues from the checkpoint ``restart``; ``write`` puts it in its file (the
+    lines LAMMPS errors refer to)."""
+    deck = render_deck(scene, restart=restart)
+    if write:
+        (rundir.deck if restart is None else rundir.resume_deck).write_text(deck.text)
+    return deck
 
 
 def checkpoint_step(path: Path) -> int | None:

@@ -29,8 +29,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import processes as lifeline
-from .checkpoints import prepare_resume
-from .decks import render_deck
+from .checkpoints import as_rundir, prepare_resume, run_deck
 from .loop import CHECKPOINT_SECONDS, OUTCOMES, execute
 from ..errors import InputError, RunStopped, SimulationError
 from ..lammps_env import child_environment, mpirun_executable
@@ -77,7 +76,7 @@ def forwarding_stop_signal(proc: subprocess.Popen | None):
 def raise_outcome(where: str | Path | RunDir, received: str | None = None) -> None:
     """Raise the error an engine worker of the run directory stopped with, if it recorded one
     (a stop names ``received``, the signal the launching process got, if given)."""
-    rundir = where if isinstance(where, RunDir) else RunDir(where)
+    rundir = as_rundir(where)
     path = rundir.outcome_file
     if path.exists():
         error = json.loads(path.read_text())
@@ -214,7 +213,7 @@ class LammpsCommand:
         found = prepare_resume(rundir, scene=scene)  # the resume the chunk loop does
         if found:
             deck, log = rundir.resume_deck, rundir / RESUME_LOG
-            deck.write_text(render_deck(scene, restart=found[0]).text)
+            run_deck(rundir, scene, restart=found[0])
         started = utc_now()
         argv = shlex.split(self.command) + ["-in", deck.name, "-log", log.name, "-nocite"]
         self.note("$ " + shlex.join(argv))

@@ -29,8 +29,7 @@ import os
 import time as _time
 from pathlib import Path
 
-from .checkpoints import as_rundir
-from .decks import render_deck
+from .checkpoints import as_rundir, run_deck
 from .kinds import recipe_for
 from .launch import InProcess
 from .loop import CHECKPOINT_SECONDS, check_seconds, set_length
@@ -50,7 +49,7 @@ def prepare_run_directory(scene: Scene, workdir: str | Path | RunDir, *, cache: 
     refuse_existing_run(rundir)
     with rundir.created():
         key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
-        rundir.deck.write_text(render_deck(scene).text)
+        run_deck(rundir, scene)
         rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return rundir.path
 

@@ -21,8 +21,7 @@ from pathlib import Path
 
 from . import health
 from . import processes as lifeline
-from .checkpoints import Checkpoints, as_rundir, latest_checkpoint, prepare_resume
-from .decks import render_deck
+from .checkpoints import Checkpoints, as_rundir, latest_checkpoint, prepare_resume, run_deck
 from .kinds import recipe_for
 from .precision import next_strain
 from ..analysis.insitu import InSitu
@@ -119,10 +118,9 @@ def execute(where: str | Path | RunDir, *, scene: Scene | None = None, resume: b
         restart = None if found is None else found[0]
         if rank0:  # this execution's entry in the run's time record
             clock = ExecutionClock(rundir, ranks=lmp.extract_setting("world_size"), resumed_from=restart)
-        deck = render_deck(scene, restart=restart)
+        # A fresh start runs the deck.lmp of the prepared directory; rank 0 writes a resume's.
+        deck = run_deck(rundir, scene, restart, write=rank0 and restart is not None)
         deck_file = rundir.deck if restart is None else rundir.resume_deck
-        if rank0 and restart is not None:
-            deck_file.write_text(deck.text)  # the lines errors refer to
         lmp.command(f"log {LOG_FILE}" if restart is None else f"log {RESUME_LOG} append")
         for number, line in enumerate(deck.setup.splitlines(), 1):
             _command(lmp, line, f"{deck_file.name} line {number}")
@@ -282,7 +280,7 @@ class _Chunks:
 def set_length(rundir: RunDir, scene: Scene) -> None:
     """Record ``scene`` (the run's scene at a new length) and its deck in ``rundir``."""
     packing_key = (rundir.scene_data() or {}).get("packing_key")
-    rundir.write_length({**scene.to_dict(), "packing_key": packing_key}, render_deck(scene).text)
+    rundir.write_length({**scene.to_dict(), "packing_key": packing_key}, run_deck(rundir, scene, write=False).text)
 
 
 def _progress_bar(scene: Scene, start_step: int, enabled: bool):
