@@ -3,7 +3,7 @@
 The stages, upstream to downstream; a module imports its own stage and those above it only
 (tests/test_layers.py holds the order as a contract)::
 
-    kernel     errors, checks, geometry, identity, stats, provenance, lammps_env, display
+    kernel     errors, checks, geometry, identity, stats, fmt, provenance, lammps_env, display
     scenes/    what to simulate: validated dataclasses, walls, the paper's Table 1 presets
     rundir/    the files of one run: the handle, thermo, LAMMPS dumps -> MDAnalysis
     analysis/  MDAnalysis analyses: velocity gradient, jammed clusters, strips, profiles, in-situ

@@ -21,6 +21,9 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats as _scipy_stats
+
+from . import fmt
 
 # pymbar logs a banner about JAX on import; it is not an error here.
 logging.getLogger("pymbar").setLevel(logging.ERROR)
@@ -63,8 +66,8 @@ class Estimate:
                      for k in ("mean", "error", "inefficiency", "n_eff")))
 
     def __format__(self, spec: str) -> str:
-        spec = spec or ".4g"
-        text = f"{self.mean:{spec}} ± {self.error:{spec}}"
+        # No spec: the one rule of lmpgran.fmt (the error at 2 significant digits).
+        text = fmt.estimate(self.mean, self.error) if not spec else f"{self.mean:{spec}} ± {self.error:{spec}}"
         if math.isfinite(self.n_eff):
             text += f" (g={self.inefficiency:.3g}, n_eff={self.n_eff:.0f})"
         return text
@@ -140,9 +143,31 @@ def ratio_estimate(numerator, denominator, *, warn: bool = True, name: str = "ra
     return Estimate(ratio, linear.error, linear.inefficiency, linear.n_eff)
 
 
-def estimate_columns(table, columns, *, warn: bool = True) -> dict[str, Estimate]:
-    """One :func:`estimate` per column of a table (rows are samples in time)."""
-    return {c: estimate(np.asarray(table[c]), warn=warn, name=c) for c in columns}
+#: Fewer runs than this give no error bar over runs: a spread of two values says nothing.
+MIN_RUNS = 3
+#: The verdicts judge at 2 error bars; the over-runs error is widened so that 2 of them make
+#: the two-sided 95 % t interval of the few runs.
+RUNS_CONFIDENCE = 0.95
+
+
+def mean_over_runs(values, *, min_runs: int = MIN_RUNS) -> Estimate:
+    """The mean of independent per-run values (one number per run), with its standard error.
+
+    Runs are independent samples, not a time series: the error is ``s / sqrt(n)`` (no
+    statistical inefficiency, so the order of the runs does not matter), widened by
+    ``t(0.975, n-1) / z(0.975)`` so that the verdicts' 2σ is a 95 % interval for these few
+    runs. Non-finite values are left out (``n_eff`` counts the runs used; callers name the
+    ones left out). With fewer than ``min_runs`` runs the error is nan.
+    """
+    values = np.asarray(values, dtype=float).ravel()
+    values = values[np.isfinite(values)]
+    n = len(values)
+    mean = float(values.mean()) if n else math.nan
+    if n < max(2, min_runs):
+        return Estimate(mean, math.nan, 1.0, float(n))
+    tail = 0.5 + RUNS_CONFIDENCE / 2
+    widen = float(_scipy_stats.t.ppf(tail, n - 1) / _scipy_stats.norm.ppf(tail))
+    return Estimate(mean, float(values.std(ddof=1) / math.sqrt(n)) * widen, 1.0, float(n))
 
 
 def mean_over_time(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -86,7 +86,7 @@ def test_lmpgran_has_no_import_cycle():
 #: after. The kernel's modules are shared by every stage (lmpgran/__init__.py tells the same order).
 LAYERS = (
     ("kernel", {"lmpgran.errors", "lmpgran.checks", "lmpgran.geometry", "lmpgran.identity", "lmpgran.stats",
-                "lmpgran.provenance", "lmpgran.lammps_env", "lmpgran.display"}),
+                "lmpgran.provenance", "lmpgran.lammps_env", "lmpgran.display", "lmpgran.fmt"}),
     ("scenes", "lmpgran.scenes"),
     ("rundir", "lmpgran.rundir"),
     ("analysis", "lmpgran.analysis"),

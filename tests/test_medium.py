@@ -13,7 +13,7 @@ import pytest
 
 from lmpgran.errors import InputError
 from lmpgran.scenes.presets import TABLE_1, preset
-from lmpgran.report.reproduce import (CAUSE_TO_MEASURE, MEDIUM, Claim, case_of, judge, plan_estimate,
+from lmpgran.report import (CAUSE_TO_MEASURE, MEDIUM, Claim, case_of, judge, plan_estimate,
                                ranking_claims, verdicts, workflow)
 from lmpgran.study import load_study
 from lmpgran.study.points import parse_overrides
@@ -95,7 +95,7 @@ def test_verdicts_table_gives_a_cause_slot_only_to_disagreements():
     assert table["z"].iloc[0] == pytest.approx(7.0) and table["z"].iloc[1] == pytest.approx(1.6)
     assert table["cause"].iloc[0].startswith("definition") and list(table["cause"].iloc[1:]) == ["", ""]
     assert verdicts(claims[:1])["cause"].iloc[0] == CAUSE_TO_MEASURE
-    assert table["ours"].iloc[0] == "0.274 ± 0.002"
+    assert table["ours"].iloc[0] == "0.2740 ± 0.0020"  # lmpgran.fmt: the error at 2 digits
 
 
 def _comparison(local, cooperative, cluster):
@@ -114,9 +114,11 @@ def test_ranking_claims_from_per_run_log_errors():
     near = claims["log error local − cooperative, near_wall, paper law"]
     diffs = np.array([0.5, 0.52, 0.48, 0.5])
     assert near.value == pytest.approx(diffs.mean()) and near.relation == ">"
-    assert near.error >= diffs.std(ddof=1) / 2 * (1 - 1e-9)  # g >= 1: never below the plain error
+    # Runs are independent: the standard error with a t interval (t(0.975, 3)/z(0.975) = 1.62).
+    assert near.error == pytest.approx(diffs.std(ddof=1) / 2 * 3.182446 / 1.959964, rel=1e-5)
     spread = claims["log error cluster − cooperative, creeping, paper law"]
-    assert spread.value == pytest.approx(2 * np.mean([0.02, -0.02, 0.01, -0.01])) and spread.relation == "="
+    assert spread.value == pytest.approx(2 * np.mean([0.02, -0.02, 0.01, -0.01])) and spread.relation == "≈"
+    assert spread.margin == 0.1  # "similar in magnitude": an equivalence within ±0.1 dex
     by_name = dict(zip(*verdicts(list(claims.values()))[["claim", "verdict"]].T.values))
     assert by_name["log error local − cooperative, near_wall, paper law"] == "agree"
     assert by_name["log error local − cluster, flowing, paper law"] == "agree"

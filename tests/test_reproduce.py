@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from lmpgran.report.reproduce import Plan, reproduce, scene_needs
+from lmpgran.report import Plan, reproduce
+from lmpgran.report.machinery import scene_needs
 
 pytestmark = pytest.mark.lammps
 

@@ -6,7 +6,8 @@ import lmpgran
 from lmpgran.analysis.contacts import ContactNetwork
 from lmpgran.simulate.engine import run
 from lmpgran.simulate.results import steady_frames
-from lmpgran.report.reproduce import contact_network_against_I, section_contacts
+from lmpgran.report.measure import contact_network_against_I
+from lmpgran.report.shear import section_contacts
 from lmpgran.rundir import RunDir
 from lmpgran.scenes import PlaneShear
 

@@ -135,7 +135,7 @@ def test_failed_array_cancels_the_analysis_and_shows_in_status(tmp_path):
 def test_full_study_chain_builds_the_report(tmp_path):
     """The paper's full study, every run cut tiny: its array, analysis and aggregation on Slurm,
     and the report that the aggregation job builds from the finished jobs."""
-    from lmpgran.report.reproduce import workflow
+    from lmpgran.report import workflow
 
     root = tmp_path / "full"
     overrides = [arg for item in FULL_TINY for arg in ("--override", item)]

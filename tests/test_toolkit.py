@@ -20,7 +20,8 @@ from lmpgran.errors import InputError
 from lmpgran.rundir.dumps import load
 from lmpgran.simulate.results import result_of
 from lmpgran.provenance import git_state
-from lmpgran.report.reproduce import plane_shear_clusters, section_provenance
+from lmpgran.report.machinery import section_provenance
+from lmpgran.report.measure import plane_shear_clusters
 from lmpgran.stats import Estimate
 from lmpgran.study import collect, find_study, load_study, open_study, run_job, write_manifest
 from lmpgran.study.rows import PROVENANCE_COLUMNS

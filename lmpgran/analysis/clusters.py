@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import pandas as pd
 from MDAnalysis.analysis.results import ResultsGroup
 from scipy import integrate, optimize, sparse
 from scipy.sparse.csgraph import connected_components
@@ -133,8 +134,10 @@ class JammedClusters(TriangulatedAnalysis):
 
 
 def cluster_results(sizes, diameter: float) -> dict:
-    """The results of :class:`JammedClusters` derived from the per-frame cluster sizes."""
-    return {"sizes": sizes, "diameter": diameter, "lengths": [diameter * np.sqrt(s) for s in sizes]}
+    """The results of :class:`JammedClusters` derived from the per-frame cluster sizes: the
+    lengths, and their :func:`cluster_table` (``table``)."""
+    lengths = [diameter * np.sqrt(s) for s in sizes]
+    return {"sizes": sizes, "diameter": diameter, "lengths": lengths, "table": cluster_table(lengths)}
 
 
 def mean_diameter(atomgroup) -> float:
@@ -184,7 +187,7 @@ def mean_length(lengths, per: str = "grain") -> float:
     return float((pooled ** (p + 1)).sum() / (pooled ** p).sum())
 
 
-def mean_length_estimate(lengths, per: str = "grain") -> Estimate:
+def mean_length_estimate(lengths, per: str = "grain", *, warn: bool = True) -> Estimate:
     """⟨ℓ⟩ of a run with its error bar; ``lengths`` is one array per snapshot, in time order.
 
     ⟨ℓ⟩ = Σ_t a_t / Σ_t b_t with a_t = Σ ℓ^(p+1) and b_t = Σ ℓ^p over the clusters of snapshot
@@ -197,7 +200,39 @@ def mean_length_estimate(lengths, per: str = "grain") -> Estimate:
         raise InputError("lengths: no clusters to average")
     numerator = [float((x ** (p + 1)).sum()) for x in frames]
     denominator = [float((x ** p).sum()) for x in frames]
-    return ratio_estimate(numerator, denominator, name=f"<l> per {per}")
+    return ratio_estimate(numerator, denominator, warn=warn, name=f"<l> per {per}")
+
+
+class ClusterTable(NamedTuple):
+    """The cluster statistics of a run, reduced once for every caller (CLI, studies, in-situ
+    analysis, report): ``frames`` has one row per snapshot (``n_clusters``, ``mean_length``
+    over clusters and ``mean_length_per_grain``, nan without clusters), ``ell_grain`` and
+    ``ell_cluster`` are ⟨ℓ⟩ over the run with their snapshot-correlated error bars."""
+
+    frames: pd.DataFrame
+    ell_grain: Estimate
+    ell_cluster: Estimate
+
+    def estimate(self, per: str = "grain") -> Estimate:
+        _weight_power(per)
+        return self.ell_grain if per == "grain" else self.ell_cluster
+
+
+def cluster_table(lengths) -> ClusterTable:
+    """:class:`ClusterTable` of per-snapshot cluster lengths (one array per snapshot, in time
+    order). Without any cluster the run's ⟨ℓ⟩ are nan, not an error."""
+    frames = [np.ravel(x).astype(float) for x in lengths]
+
+    def per_frame(x, p):
+        return float((x ** (p + 1)).sum() / (x ** p).sum()) if x.size else np.nan
+
+    table = pd.DataFrame({"n_clusters": [x.size for x in frames],
+                          "mean_length": [per_frame(x, WEIGHT_POWER["cluster"]) for x in frames],
+                          "mean_length_per_grain": [per_frame(x, WEIGHT_POWER["grain"]) for x in frames]})
+    if not sum(x.size for x in frames):
+        return ClusterTable(table, Estimate(np.nan, np.nan), Estimate(np.nan, np.nan))
+    return ClusterTable(table, mean_length_estimate(frames, "grain", warn=False),
+                        mean_length_estimate(frames, "cluster", warn=False))
 
 
 def size_pdf(lengths, bins: int = 20, diameter: float = 1.0):
@@ -296,6 +331,7 @@ class LengthScaling(NamedTuple):
     k: float
     k_err: float
     chi2_dof: float = float("nan")  # with errors given; nan otherwise
+    dof: int = 0  # points - 2: a fit with none has no error bar that measures anything
 
 
 def fit_length_scaling(inertial_numbers, mean_lengths, diameter: float = 1.0,
@@ -303,9 +339,11 @@ def fit_length_scaling(inertial_numbers, mean_lengths, diameter: float = 1.0,
     """Fit ℓ = k·d / I^α across runs, a straight line in log-log; α and k with standard errors.
 
     ``mean_lengths`` may be ⟨ℓ⟩ (either mean) or the cutoffs ℓc of the size PDFs. With
-    ``errors`` (their standard errors) the fit is weighted by σ_lnℓ = error/ℓ and the errors
-    are absolute, with χ²/dof reported; without them the errors come from the scatter of the
-    points (ordinary least squares), and from 2 runs there is no error bar.
+    ``errors`` (their standard errors) the fit is weighted by σ_lnℓ = error/ℓ, with χ²/dof
+    reported; when χ²/dof exceeds 1 the points scatter more than their error bars allow (a
+    curved ℓ(I), or error bars too small), and the errors are inflated by √(χ²/dof). Without
+    them the errors come from the scatter of the points (ordinary least squares). With 2 points
+    (``dof`` = 0) there is no error bar: nan.
     """
     I = np.asarray(inertial_numbers, dtype=float)
     ell = np.asarray(mean_lengths, dtype=float)
@@ -316,19 +354,37 @@ def fit_length_scaling(inertial_numbers, mean_lengths, diameter: float = 1.0,
     x, y = np.log(I), np.log(ell / diameter)
     X = np.column_stack([np.ones_like(x), -x])  # ln ℓ/d = ln k − α ln I
     if errors is None:
-        w, scale = np.ones_like(x), None
+        w = np.ones_like(x)
     else:
         sigma = np.broadcast_to(np.asarray(errors, dtype=float), I.shape) / ell
         if not np.all(np.isfinite(sigma) & (sigma > 0)):
             raise InputError("errors must be finite and > 0")
-        w, scale = 1.0 / sigma**2, 1.0
+        w = 1.0 / sigma**2
     normal = X.T @ (w[:, None] * X)
     coef = np.linalg.solve(normal, X.T @ (w * y))
     chi2 = float(np.sum(w * (y - X @ coef) ** 2))
     dof = I.size - 2
-    if scale is None:
-        scale = chi2 / dof if dof > 0 else float("nan")
+    reduced = chi2 / dof if dof > 0 else float("nan")
+    if dof == 0:
+        scale = float("nan")
+    elif errors is None:
+        scale = reduced
+    else:
+        scale = max(1.0, reduced)
     cov = np.linalg.inv(normal) * scale
     k = float(np.exp(coef[0]))
     return LengthScaling(float(coef[1]), float(np.sqrt(cov[1, 1])), k, float(k * np.sqrt(cov[0, 0])),
-                         chi2 / dof if errors is not None and dof > 0 else float("nan"))
+                         reduced if errors is not None else float("nan"), dof)
+
+
+def local_slopes(inertial_numbers, mean_lengths, errors) -> list[tuple[float, float, float, float]]:
+    """α between each pair of neighbouring inertial numbers, −Δln ℓ/Δln I, with its error from
+    the two points' errors: (I_low, I_high, α, error) per interval, so that a curved ℓ(I) shows."""
+    order = np.argsort(inertial_numbers)
+    I, ell, err = (np.asarray(v, dtype=float)[order] for v in (inertial_numbers, mean_lengths, errors))
+    out = []
+    for a, b in zip(range(len(I) - 1), range(1, len(I))):
+        span = np.log(I[b] / I[a])
+        alpha = -np.log(ell[b] / ell[a]) / span
+        out.append((float(I[a]), float(I[b]), float(alpha), float(np.hypot(err[a] / ell[a], err[b] / ell[b]) / span)))
+    return out

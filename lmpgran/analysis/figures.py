@@ -13,8 +13,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import EllipseCollection, PolyCollection
 from matplotlib.figure import Figure
+from scipy import integrate
 
-from .clusters import SizeFit, size_pdf
+from .. import fmt
+from .clusters import MIN_CLUSTER_GRAINS, SizeFit, size_pdf
 from .neighbours import Triangulation, minimum_image
 
 JAMMED_COLOUR = "#08306b"  # dark blue, as in the paper
@@ -108,12 +110,15 @@ def cluster_pdf(runs, path=None, diameter=1.0) -> Figure:
         if isinstance(fit, SizeFit):
             ell = np.geomspace(centres[0], centres[-1], 200)
             model = ell ** -fit.beta * np.exp(-ell / fit.cutoff)
-            # Scale the model to the measured PDF where both are defined.
-            ok = np.isfinite(pdf)
-            at = np.interp(centres[ok], ell, model)
+            # Normalised as the fit is (over n >= min_grains) and scaled by the share of clusters
+            # it covers, so that line and points are densities over all clusters alike.
+            ell_min = diameter * np.sqrt(MIN_CLUSTER_GRAINS - 0.5)
+            total, _ = integrate.quad(lambda x: x ** -fit.beta * np.exp(-x / fit.cutoff), ell_min, np.inf)
+            pooled = np.concatenate([np.ravel(x) for x in lengths])
+            share = np.mean(pooled >= ell_min)
             # A pure power law drives ℓc to infinity: say so rather than print 1e13.
             cutoff = f"{fit.cutoff:.3g}" if fit.cutoff < 100 * centres[-1] else "≫ ℓmax"
-            ax.loglog(ell, model * np.exp(np.mean(np.log(pdf[ok] / at))), "-", color=colour,
+            ax.loglog(ell, share * model / total, "-", color=colour,
                       label=f"β = {fit.beta:.2f}, ℓc {'= ' if cutoff[0] != '≫' else ''}{cutoff}")
     ax.set_xlabel("cluster length ℓ")
     ax.set_ylabel("P(ℓ)")
@@ -121,19 +126,23 @@ def cluster_pdf(runs, path=None, diameter=1.0) -> Figure:
     return _save(fig, path)
 
 
-def length_vs_inertial_number(inertial_numbers, series, path=None, diameter=1.0) -> Figure:
-    """⟨ℓ⟩ against I on log-log axes, with fits ⟨ℓ⟩ = k·d/I^α (Fig. 4b inset).
+def length_vs_inertial_number(inertial_numbers, series, path=None, diameter=1.0, errors=None) -> Figure:
+    """⟨ℓ⟩ against I on log-log axes, with error bars and fits ⟨ℓ⟩ = k·d/I^α (Fig. 4b inset).
 
-    ``series``: {label: (mean lengths, LengthScaling or None)}.
+    ``series``: {label: (mean lengths, LengthScaling or None)}; ``errors``: {label: their
+    error bars} (optional). A fit without an error bar is labelled "not determined".
     """
     I = np.asarray(inertial_numbers, dtype=float)
     line = np.geomspace(I.min(), I.max(), 50)
+    errors = errors or {}
     fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
     for k, (label, (means, fit)) in enumerate(series.items()):
-        ax.loglog(I, means, "os"[k % 2], color=f"C{k}", label=label)
+        ax.errorbar(I, means, yerr=errors.get(label), fmt="os"[k % 2], color=f"C{k}", capsize=2, label=label)
         if fit is not None:
             ax.loglog(line, fit.k * diameter / line**fit.alpha, "--", color=f"C{k}",
-                      label=f"α = {fit.alpha:.2f} ± {fit.alpha_err:.2f}")
+                      label=f"α = {fmt.estimate(fit.alpha, fit.alpha_err)}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel("inertial number I")
     ax.set_ylabel("⟨ℓ⟩")
     ax.legend()

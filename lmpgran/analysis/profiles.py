@@ -410,10 +410,10 @@ def wall_summary(scene, steady: dict[str, Estimate], record: dict) -> str:
     lines = [
         f"steady from t = {window['from_time']:.4g} to {window['to_time']:.4g}"
         + ("" if window["detected"] else "   (NOT detected: last third used)"),
-        f"mean vx = {steady['vx']:.4g}   gap = {steady['gap']:.4g}",
-        f"top wall pressure    = {steady['top_wall_pressure']:.4g}   (imposed {scene.wall_pressure:.4g})",
-        f"bottom wall pressure = {steady['bottom_wall_pressure']:.4g}",
-        f"wall shear stress top = {steady['top_wall_shear']:.4g}, bottom = {steady['bottom_wall_shear']:.4g}",
+        f"mean vx = {steady['vx']}   gap = {steady['gap']}",
+        f"top wall pressure    = {steady['top_wall_pressure']}   (imposed {scene.wall_pressure:.4g})",
+        f"bottom wall pressure = {steady['bottom_wall_pressure']}",
+        f"wall shear stress top = {steady['top_wall_shear']}, bottom = {steady['bottom_wall_shear']}",
         f"weight per length of the flowing grains = {derived['flow_weight_per_length']:.4g}",
     ]
     rec = record["recording"]

@@ -161,10 +161,8 @@ def _analyze(args) -> int:
         frames = frame_columns(clusters)
         frames["jammed_fraction"] = res.jammed_fraction
         frames["mean_relative_speed"] = res.mean_relative_speed
-        frames["n_clusters"] = counts
-        frames["mean_length"] = [float(np.mean(x)) if len(x) else np.nan for x in res.lengths]
-        frames["mean_length_per_grain"] = [float((x**3).sum() / (x**2).sum()) if len(x) else np.nan
-                                           for x in res.lengths]
+        for column in ("n_clusters", "mean_length", "mean_length_per_grain"):
+            frames[column] = res.table.frames[column].to_numpy()
         per_frame = frames if per_frame is None else per_frame.merge(frames, on=["frame", "step", "time"])
     written.append(_write(per_frame, args.out, "frames", "csv"))
 

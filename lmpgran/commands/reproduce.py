@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     r.add_argument("--out", type=output_path, required=True, help="output directory (runs, figures, report.md)")
     add_workers(r, default="2", help="local runs at once (quick)")
     r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
+    r.add_argument("--allow-dirty", action="store_true",
+                   help="write into the checkout's docs/ although it has uncommitted changes (the report "
+                        "then names a commit that cannot make it again)")
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=_reproduce)
 
@@ -53,7 +56,7 @@ def _count(flag: str, text: str) -> int:
 
 
 def _reproduce(args) -> int:
-    from ..report.reproduce import FULL, MEDIUM, PLANS, QUICK, describe_estimate, plan_estimate, plan_studies, reproduce
+    from ..report import FULL, MEDIUM, PLANS, QUICK, check_clean, describe_estimate, plan_estimate, plan_studies, reproduce
 
     workers = _count("workers", args.workers)
     if args.study is not None:
@@ -64,26 +67,29 @@ def _reproduce(args) -> int:
             raise InputError(f"--study: {args.study} names no report layout ([analysis] report = "
                              f"one of {', '.join(PLANS)})")
         report = reproduce(args.out, plan=PLANS[study.report], workers=workers, run=False,
-                           accuracy=not args.no_accuracy, progress=not args.no_progress, studies=[study])
+                           accuracy=not args.no_accuracy, progress=not args.no_progress, studies=[study],
+                           allow_dirty=args.allow_dirty)
         print(f"wrote {report}")
         return 0
     plan = FULL if args.full else MEDIUM if args.medium else QUICK
+    check_clean(args.out, args.allow_dirty)  # before the runs, not after them
     studies = plan_studies(plan, args.out)
     print(f"lmpgran reproduce --{plan.name}: {describe_estimate(plan_estimate(plan, studies, workers))}",
           flush=True)
     report = reproduce(args.out, plan=plan, workers=workers, run=not args.full,
-                       accuracy=not args.no_accuracy, progress=not args.no_progress, studies=studies)
+                       accuracy=not args.no_accuracy, progress=not args.no_progress, studies=studies,
+                       allow_dirty=args.allow_dirty)
     print(f"wrote {report}")
     return 0
 
 
 def _accuracy(args) -> int:
     from ..report import accuracy
-    from ..report.reproduce import _run_cluster_length
+    from ..report.machinery import run_cluster_length
 
     preset = accuracy.FULL if args.full else accuracy.MEDIUM if args.medium else accuracy.QUICK
     tables = accuracy.run_all(args.out, preset, ranks=_count("ranks", args.ranks), progress=True,
-                              cluster_lengths=_run_cluster_length, workers=_count("workers", args.workers))
+                              cluster_lengths=run_cluster_length, workers=_count("workers", args.workers))
     accuracy.cost_error_figure(tables, args.out / "cost_error.png")
     for name, table in tables.items():
         print(f"\n== {name} ==\n{table.to_string(index=False)}")

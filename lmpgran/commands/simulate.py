@@ -12,6 +12,7 @@ from pathlib import Path
 from ..simulate.decks import render_deck
 from ..simulate.engine import CHECKPOINT_SECONDS, extend, resume, run
 from ..identity import scene_key
+from .. import fmt
 from ..errors import InputError
 from ..scenes.presets import PRESETS, preset
 from ..rundir import SCENE_FILE, RunDir
@@ -253,8 +254,8 @@ def _demo(args) -> int:
         result = run(scene, args.out / f"I{inertial:g}", progress=not args.no_progress, resume=True,
                      ranks=ranks)
         rows.append(result)
-    cells = [[f"{r.inertial_number.mean:.4f}", f"{r.mu.mean:.4f} ± {r.mu.error:.4f}",
-              f"{r.phi.mean:.4f} ± {r.phi.error:.4f}", f"{r.mu.n_eff:.0f}", f"{r.record['wall_seconds']:.1f}",
+    cells = [[f"{r.inertial_number.mean:.4f}", fmt.estimate(r.mu.mean, r.mu.error),
+              fmt.estimate(r.phi.mean, r.phi.error), f"{r.mu.n_eff:.0f}", f"{r.record['wall_seconds']:.1f}",
               f"{r.record['atom_steps_per_second']:.3g}"] for r in rows]
     header = ["I", "mu", "phi", "n_eff(mu)", "wall s", "atom-steps/s"]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
@@ -267,7 +268,7 @@ def _demo(args) -> int:
     # Weighted by the runs' own error bars; the covariance from those errors, not from the scatter.
     (b, mu0), cov = np.polyfit(inertial, mu, 1, w=1 / mu_err, cov="unscaled")
     b_err, mu0_err = np.sqrt(np.diag(cov))
-    print(f"\nlinear fit mu = mu0 + b I: mu0 = {mu0:.3f} ± {mu0_err:.3f}, b = {b:.2f} ± {b_err:.2f}   "
+    print(f"\nlinear fit mu = mu0 + b I: mu0 = {fmt.estimate(mu0, mu0_err)}, b = {fmt.estimate(b, b_err)}   "
           "(paper: mu0 = 0.26, b = 1.1)")
     print(f"total wall time {time.perf_counter() - started:.0f} s; runs in {args.out}")
     return 0

@@ -5,8 +5,13 @@ Scoring rules (issue 14):
 
 * the headline error is the log error, RMS of log10(I_model / I_DEM); the relative L2 error
   ||I_model - I_DEM|| / ||I_DEM|| is kept beside it (it weighs only the fastest strips);
-* only strips above the run's own noise floor in I are scored (:func:`measure_noise_floor`),
-  and never strips marked as inside the wall roughness (``in_roughness`` true or ``scored`` false);
+* a strip is scored by its own error bar (issue 23): when its I is resolved at
+  :data:`FLOOR_SIGMAS` (I > 2 I_err) and, when the profile says it, the strain it has seen is at
+  least the paper's :data:`SCORE_STRAIN`; a profile without ``I_err`` (a synthetic one) falls
+  back on the noise floor of :func:`measure_noise_floor`. Strips inside the wall roughness
+  (``in_roughness`` true or ``scored`` false) are never scored. (A floor of twice the median
+  error dropped creeping strips whose I was resolved, and did not fall with longer runs.)
+  Model values below the floor still count as the floor in the log error;
 * errors are also given per region: ``near_wall`` (centre within ``near_wall`` d of a wall),
   then, of the rest, ``flowing`` (|mu| > mu0, where the local law flows) and ``creeping``
   (|mu| <= mu0: creep and plug, where only nonlocal effects give I > 0), with mu0 = 0.26, the
@@ -30,6 +35,22 @@ DEFAULT_FLOOR = 1e-5
 #: How many standard deviations of the noise in I a strip must reach to be scored.
 FLOOR_SIGMAS = 2.0
 REGIONS = ("near_wall", "flowing", "creeping")
+#: The strain a strip must have seen to be scored (the paper records once every layer has 5).
+SCORE_STRAIN = 5.0
+
+
+def resolved_strips(m: "Measured", floor: float) -> np.ndarray:
+    """The strips to score: usable, I resolved by its own error bar at FLOOR_SIGMAS (or, without
+    ``I_err``, above ``floor``), and sheared by at least SCORE_STRAIN where ``strain`` is given."""
+    data = m.data
+    if "I_err" in data.columns:
+        err = data["I_err"].to_numpy(dtype=float)
+        resolved = np.isfinite(err) & (m.I > FLOOR_SIGMAS * err)
+    else:
+        resolved = m.I > floor
+    if "strain" in data.columns:
+        resolved &= data["strain"].to_numpy(dtype=float) >= SCORE_STRAIN
+    return m.usable & resolved
 
 
 @dataclass(frozen=True)
@@ -192,7 +213,7 @@ def compare(profile: pd.DataFrame, models=("local", "cooperative", "cluster"),
     if not laws:
         raise InputError("laws must name at least one local law")
     region = regions(m, walls, yield_mu, near_wall, d)
-    scored = m.usable & (m.I > floor)
+    scored = resolved_strips(m, floor)
     options = {"local": dict(d=d, rho=rho), "cooperative": dict(A=A, d=d, rho=rho),
                "cluster": dict(d=d, rho=rho, walls=walls, k=k)}
     by_law, rows = {}, []

@@ -65,13 +65,15 @@ def mean_inverse_sqrt(x: np.ndarray, g: np.ndarray) -> float:
     """(1/H) * integral of 1/sqrt(|g|) for g linear in each cell, exact.
 
     xi = A d / sqrt(| |mu| - mu0 |) is infinite where |mu| = mu0 but integrable there: the
-    trapezoid rule would return inf, this does not unless g vanishes over a whole cell.
+    trapezoid rule would return inf, this does not unless g vanishes over a whole cell. Cells of
+    zero width add nothing.
     """
     h = np.diff(x)
     a0, a1 = np.abs(g[:-1]), np.abs(g[1:])
     roots = np.sqrt(a0) + np.sqrt(a1)
     # Same sign: the integral of ds / sqrt(|g|) over a cell is 2 h / (sqrt a0 + sqrt a1).
     cells = np.divide(2.0 * h, roots, out=np.full_like(h, np.inf), where=roots > 0)
+    cells[h == 0] = 0.0
     # Sign change: split at the root, which gives 2 h (sqrt a0 + sqrt a1) / (a0 + a1).
     k = np.flatnonzero(g[:-1] * g[1:] < 0)
     cells[k] = 2.0 * h[k] * roots[k] / (a0[k] + a1[k])

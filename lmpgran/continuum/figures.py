@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import LogLocator, NullFormatter
 
 from .compare import Comparison
 
@@ -57,6 +58,10 @@ def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, pat
     if np.isfinite(I_low):
         ax_I.set_xlim(left=I_low / 5)
     ax_len.set_xscale("log")
+    # At most a label per decade, and no minor labels: a narrow log panel overlapped them.
+    ax_len.xaxis.set_major_locator(LogLocator(numticks=4))
+    ax_len.xaxis.set_minor_formatter(NullFormatter())
+    ax_I.xaxis.set_minor_formatter(NullFormatter())
     ax_mu.set_xlabel(r"$\mu$")
     ax_mu.set_ylabel(r"$y/d$")
     ax_I.set_xlabel(r"$I$")
@@ -76,23 +81,31 @@ def profiles_figure(comparisons: Comparison | list[Comparison], labels=None, pat
     return fig
 
 
-def mean_lengths_figure(comparisons, labels=None, path=None, markers=MARKERS):
-    """Fig. 8: <l> against <xi> for many runs, with the line <xi> = <l>/sqrt(24)."""
-    points = [(c.mean_xi, c.mean_ell) for c in comparisons]
-    labels = labels or [None] * len(points)
-    fig, ax = plt.subplots(figsize=(4.6, 4.2))
-    for k, ((xi, ell), label) in enumerate(zip(points, labels)):
-        ax.plot(xi, ell, markers[k % len(markers)], color=f"C{k}", ms=7, label=label)
-    finite = np.array([p for p in points if np.all(np.isfinite(p))])
+def mean_lengths_figure(comparisons, labels=None, path=None, markers=MARKERS, errors=None):
+    """Fig. 8: ⟨ℓ⟩ against ⟨ξ⟩, one symbol per run (colour and marker both vary, so no two of
+    up to 20 runs look alike), with the paper's guide ⟨ξ⟩ = ⟨ℓ⟩/√24.
+
+    ``errors``: (⟨ξ⟩ error, ⟨ℓ⟩ error) per run, drawn as error bars. Runs that do not flow
+    should not be given (the caller names them).
+    """
+    labels = labels or [None] * len(comparisons)
+    errors = errors or [(np.nan, np.nan)] * len(comparisons)
+    points = [(label, c.mean_xi, xe, c.mean_ell, le) for c, label, (xe, le) in zip(comparisons, labels, errors)]
+    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    colours = plt.cm.tab20(np.linspace(0, 1, 20))
+    for k, (label, xi, xi_err, ell, ell_err) in enumerate(points):
+        ax.errorbar(xi, ell, xerr=xi_err, yerr=ell_err, fmt=markers[k % len(markers)],
+                    color=colours[k % len(colours)], ms=6, capsize=2, label=label)
+    finite = np.array([(p[1], p[3]) for p in points if np.isfinite(p[1]) and np.isfinite(p[3])])
     top = 1.2 * max(finite[:, 0].max(), finite[:, 1].max() / np.sqrt(24)) if finite.size else 1
     xi_line = np.linspace(0, top, 2)
     ax.plot(xi_line, np.sqrt(24) * xi_line, "k--", lw=1,
-            label=r"$\langle\xi\rangle = \langle\ell\rangle/\sqrt{24}$")
+            label=r"guide $\langle\xi\rangle = \langle\ell\rangle/\sqrt{24}$")
     ax.set_xlim(0, top)
     ax.set_ylim(0, None)
     ax.set_xlabel(r"$\langle\xi\rangle/d$")
     ax.set_ylabel(r"$\langle\ell\rangle/d$")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=130)

@@ -99,7 +99,7 @@ def cooperative(y, mu, P, law: LocalRheology = DEFAULT_LAW, A: float = 0.41, d: 
     g_y = np.abs(np.abs(mu) - law.mu0)
     xi = np.divide(A * d, np.sqrt(g_y), out=np.full_like(y, np.inf), where=g_y > 0)
     return ModelResult("cooperative", y, I_y, np.sign(mu) * I_y * np.sqrt(P / rho) / d, xi,
-                       A * d * core.mean_inverse_sqrt(x, np.abs(mu_x) - law.mu0),
+                       mean_xi(y, mu, law.mu0, A, d),
                        dict(iterations=1, residual=residual, grid=x, converged=True))
 
 
@@ -231,6 +231,24 @@ def _cap_distance(x, y, mu, walls) -> np.ndarray:
         right = k < lo.size
         dist[right] = np.minimum(dist[right], lo[k[right]] - x[right])
     return dist
+
+
+def mean_xi(y: np.ndarray, mu: np.ndarray, mu0: float, A: float, d: float) -> float:
+    """<xi> = (1/H) * integral of A d / sqrt(| |mu| - mu0 |) over the measured mu(y), exact for
+    its linear interpolant.
+
+    The integral runs over the data nodes with a node added at every root of mu and of
+    |mu| - mu0, so that |mu| - mu0 is linear with no zero inside any cell: the divergence at
+    |mu| = mu0 is integrated analytically however close two crossings of a noisy profile lie
+    (on the solver's grid, two crossings within one cell gave inf). Only where |mu| = mu0 over
+    a whole interval is <xi> infinite, as its definition makes it; the report names such runs.
+    """
+    nodes = np.union1d(y, _zeros(y, mu)[0])
+    g = np.abs(np.interp(nodes, y, mu)) - mu0
+    roots = _zeros(nodes, g)[0]
+    nodes, g = np.union1d(nodes, roots), np.interp(np.union1d(nodes, roots), nodes, g)
+    g[np.isin(nodes, roots)] = 0.0
+    return A * d * core.mean_inverse_sqrt(nodes, g)
 
 
 def _grid(y: np.ndarray, mu: np.ndarray, mu0: float, n: int | None) -> np.ndarray:

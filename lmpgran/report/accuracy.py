@@ -11,17 +11,23 @@ reused (``run(..., resume=True)``), so a study interrupted half-way continues wh
 from __future__ import annotations
 
 import math
+import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..simulate import processes as lifeline
-from ..simulate.engine import run
-from ..simulate.results import RunResult
+from ..analysis.clusters import mean_length_estimate
+from ..continuum import cases
+from ..continuum.models import cluster, cooperative
 from ..rundir import atomic
-from ..scenes import Material, PlaneShear
+from ..scenes import CONTACT_LAWS, Material, PlaneShear
+from ..simulate import processes as lifeline
+from ..simulate.engine import execute, prepare_run_directory, run
+from ..simulate.results import RunResult
 from ..stats import estimate
 
 
@@ -123,11 +129,6 @@ def contact_law_speeds(out: Path, grains: int, *, steps: int = 2000, repeat: int
     shear (I = 0.1) for ``steps`` steps, the laws alternating, the best of ``repeat`` kept. A
     step costs the same at any timestep, so these and the steps per strain give every knob
     run's cost. Kept in ``out/speeds.csv`` and reused, so a resumed study does not remeasure."""
-    import shutil
-    import time
-
-    from ..simulate.engine import execute, prepare_run_directory
-    from ..scenes import CONTACT_LAWS
 
     out = Path(out)
     saved = out / "speeds.csv"
@@ -262,8 +263,6 @@ def snapshot_study(lengths, steps=(8, 4, 2, 1), per: str = "grain") -> pd.DataFr
 
     ``lengths`` is the per-frame list of cluster lengths (JammedClusters.results.lengths).
     """
-    from ..analysis.clusters import mean_length_estimate
-
     rows = []
     for k in steps:
         frames = lengths[::k]
@@ -298,8 +297,6 @@ def cheapest_within(table: pd.DataFrame, knob: str, tolerance: float, quantities
 def cost_error_figure(tables: dict[str, pd.DataFrame], path: Path, tolerance: float = 0.01) -> Path:
     """Shift of mu from the reference against the cost per unit strain, one point per setting
     (timestep and contact law) with its one-sigma error bar; a panel per I."""
-    import matplotlib.pyplot as plt
-
     inertials = list(dict.fromkeys(tables["timestep"]["I"]))
     fig, axes = plt.subplots(1, len(inertials), figsize=(4.8 * len(inertials), 4), squeeze=False,
                              constrained_layout=True)
@@ -340,11 +337,6 @@ __all__ = [
 def continuum_grid_study(nodes=(101, 201, 401, 801, 1601, 3201), reference_nodes: int = 51_201,
                          repeat: int = 20) -> pd.DataFrame:
     """Error of the nonlocal models against grid size, and their time per solve (PSG, PF)."""
-    import time
-
-    from ..continuum import cases
-    from ..continuum.models import cluster, cooperative
-
     rows = []
     for geometry, (y, mu, P) in (("PSG H=60", cases.psg()), ("PF H=80", cases.poiseuille())):
         for model in (cooperative, cluster):

@@ -40,33 +40,80 @@ def truncate_thermo(path: Path, last_step: int) -> None:
     write_text(path, "".join(kept))
 
 
+#: The thermo scalars whose transients must all be over (issue 23): the stress ratio builds up
+#: from the isotropic start while φ relaxes by 0.004 over the first 0.25 strain and Pxx lags.
+TRANSIENT_SIGNALS = ("mu", "phi", "Pxx", "Pyy")
+#: No plane shear is steady before this strain, whatever the detection says: on μ alone a fresh
+#: 500-grain run was declared steady at strain 0.0107 (DESIGN.md, "Transient").
+TRANSIENT_FLOOR_STRAIN = 0.5
+#: A run is called steady only when at least this fraction of it is left after the transient.
+MIN_STEADY_FRACTION = 0.5
+
+
+def steady_start(thermo: pd.DataFrame, *, floor: float = TRANSIENT_FLOOR_STRAIN,
+                 signals=TRANSIENT_SIGNALS) -> dict:
+    """Where the steady window starts: the latest of the transients of ``signals`` (each by
+    :func:`lmpgran.stats.detect_transient`), never before ``floor``.
+
+    Returns the record run.json keeps: ``strain``, ``signal`` (the one that ended last, or
+    ``"floor"``), ``by_signal``, ``steady_fraction`` of the run left after the start, and
+    ``steady`` (false when less than :data:`MIN_STEADY_FRACTION` is left).
+    """
+    strain = thermo["strain"].to_numpy(float)
+    if not len(strain):
+        return {"strain": float(floor), "signal": "floor", "by_signal": {}, "steady_fraction": 0.0,
+                "steady": False}
+    by_signal = {name: detect_transient(thermo[name].to_numpy(float), strain).at
+                 for name in signals if name in thermo}
+    latest = max(by_signal, key=by_signal.get) if by_signal else None
+    start, signal = (by_signal[latest], latest) if latest and by_signal[latest] > floor else (float(floor), "floor")
+    span = strain[-1] - strain[0]
+    fraction = float((strain[-1] - start) / span) if span > 0 else 0.0
+    return {"strain": float(start), "signal": signal, "by_signal": by_signal,
+            "steady_fraction": fraction, "steady": fraction >= MIN_STEADY_FRACTION}
+
+
+def describe_transient(record: dict) -> str:
+    """How the start of the steady window was set, as the run summary says it."""
+    if not record.get("detected"):
+        return "given"
+    signal = record.get("signal", "mu")
+    if signal == "floor":
+        return f"the strain floor {TRANSIENT_FLOOR_STRAIN:g}: every signal settled earlier"
+    return f"detected on {signal}, the last of {', '.join(record.get('by_signal', [signal]))} to settle"
+
+
 def steady_state(thermo: pd.DataFrame, *, transient_strain: float | None, shear_rate: float,
                  density: float = 1.0, diameter: float = 1.0) -> tuple[dict[str, Estimate], dict]:
     """Steady mu, phi, Pxx, Pyy and I = gamma_dot d / sqrt(Pyy/rho) after the transient, and the
     transient's record for run.json.
 
-    With ``transient_strain=None`` the end of the transient is detected on the mu series
-    (:func:`lmpgran.stats.detect_transient`: the start that maximises the independent samples
-    of the rest). mu is the signal because it is the slowest of the thermo scalars to settle:
-    the start-up packing is isotropic and the shear stress builds up over a strain of order
-    0.1-1, while the pressure is held by the barostat from the first step and phi follows it.
-    A given ``transient_strain`` overrides the detection. Every estimate is
+    With ``transient_strain=None`` the start is :func:`steady_start`: the latest transient of
+    μ, φ, Pxx and Pyy, never before strain :data:`TRANSIENT_FLOOR_STRAIN`; a run with less than
+    half of it left after that start is recorded as not steady (``steady`` false, and a
+    warning). A given ``transient_strain`` overrides the detection. Every estimate is
     :func:`lmpgran.stats.estimate` over the same steady rows.
     """
     strain = thermo["strain"].to_numpy()
     if transient_strain is None:
-        found = detect_transient(thermo["mu"].to_numpy(), strain)
-        start, detected = found.at, True
+        record = {**steady_start(thermo), "detected": True}
     else:
-        start, detected = float(transient_strain), False
+        span = float(strain[-1] - strain[0]) if len(strain) else 0.0
+        fraction = float((strain[-1] - transient_strain) / span) if span > 0 else 0.0
+        record = {"strain": float(transient_strain), "detected": False, "signal": "given",
+                  "steady_fraction": fraction, "steady": True}
+    start = record["strain"]
     steady = thermo[thermo["strain"] >= start]
     inertial = shear_rate * diameter / np.sqrt(steady["Pyy"].to_numpy() / density)
     out = estimate_all({**{name: steady[name].to_numpy() for name in ("mu", "phi", "Pxx", "Pyy")}, "I": inertial})
-    record = {"strain": start, "detected": detected, "signal": "mu",
-              "steady_strain": float(strain[-1] - start) if len(strain) else 0.0,
-              "n_eff_mu": out["mu"].to_dict()["n_eff"]}
-    if out["mu"].n_eff < MIN_INDEPENDENT:
+    record.update(steady_strain=float(strain[-1] - start) if len(strain) else 0.0,
+                  n_eff_mu=out["mu"].to_dict()["n_eff"])
+    if not record["steady"]:
+        record["warning"] = (f"not steady: the transient of {record['signal']} ends at strain {start:.3g}, "
+                             f"leaving {100 * record['steady_fraction']:.0f} % of the run (less than "
+                             f"{100 * MIN_STEADY_FRACTION:.0f} %); run longer")
+    elif out["mu"].n_eff < MIN_INDEPENDENT:
         record["warning"] = (f"the steady window after strain {start:.3g} holds only "
-                             f"{out['mu'].n_eff:.1f} independent samples of mu (fewer than "
+                             f"{out['mu'].n_eff:.1f} independent samples of mu (n_eff, fewer than "
                              f"{MIN_INDEPENDENT}): its error bar is unreliable; run longer")
     return out, record

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..errors import InputError
 from .packing import prepare_packing
 from ..analysis.profiles import WALL_THERMO_COLUMNS, shear_report, wall_report, wall_summary
-from ..rundir.thermo import THERMO_COLUMNS, steady_state
+from ..rundir.thermo import THERMO_COLUMNS, describe_transient, steady_state
 from ..scenes.walls import wall_layout, write_start
 
 
@@ -62,12 +62,12 @@ class PlaneShearRecipe:
         transient = record.get("transient", {"strain": scene.transient_strain, "detected": False})
         return (
             f"steady after strain {transient['strain']:.3g} "
-            f"({'detected on mu' if transient['detected'] else 'given'})\n"
+            f"({describe_transient(transient)})\n"
             + (f"WARNING: {transient['warning']}\n" if "warning" in transient else "")
-            + f"I   = {steady['I']:.4g}   (imposed {scene.inertial_number_value:.4g})\n"
-            f"mu  = {steady['mu']:.4g}\n"
-            f"phi = {steady['phi']:.4g}\n"
-            f"Pyy = {steady['Pyy']:.4g}   Pxx = {steady['Pxx']:.4g}\n"
+            + f"I   = {steady['I']}   (imposed {scene.inertial_number_value:.4g})\n"
+            f"mu  = {steady['mu']}\n"
+            f"phi = {steady['phi']}\n"
+            f"Pyy = {steady['Pyy']}   Pxx = {steady['Pxx']}\n"
             f"wall time {record['wall_seconds']:.1f} s, {record['atom_steps_per_second']:.3g} atom-steps/s"
             f" on {record['ranks']} rank(s)"
         )

@@ -61,7 +61,7 @@ STUDY_KEYS = {
     "resources": {"ranks", "ntasks", "time"},
 }
 MANIFEST = "jobs.json"
-#: The report layouts a study can ask its aggregation for (lmpgran.report.reproduce plans).
+#: The report layouts a study can ask its aggregation for (lmpgran.report.plans).
 REPORTS = ("quick", "medium", "full")
 _OVERRIDE_KEY = re.compile(r"^(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,63}:)?[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")

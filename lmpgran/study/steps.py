@@ -25,12 +25,12 @@ def steady_values(job: Job) -> dict:
 
 def cluster_length(job: Job) -> dict:
     """<l> of the jammed clusters over the steady snapshots (grain-weighted), with its
-    snapshot-correlated error bar (lmpgran.analysis.clusters.mean_length_estimate).
+    snapshot-correlated error bar (lmpgran.analysis.clusters.cluster_table).
 
     Plane shear only: the paper measures cluster sizes there (the wall flows' l comes from the
     models), so other scenes give no columns.
     """
-    from ..analysis.clusters import JammedClusters, mean_length_estimate
+    from ..analysis.clusters import JammedClusters
     from ..rundir.dumps import load
     from ..simulate.results import steady_frames
 
@@ -43,8 +43,8 @@ def cluster_length(job: Job) -> dict:
     frames = steady_frames(universe, job.rundir.record())
     if len(frames) < 2:
         raise InputError(f"job {job.label!r}: fewer than 2 snapshots after the transient strain")
-    lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-    return {"ell": mean_length_estimate(lengths).to_dict()}
+    table = JammedClusters(universe.atoms).run(frames=frames).results.table
+    return {"ell": table.ell_grain.to_dict()}
 
 
 def model_errors(job: Job) -> dict:

@@ -1,0 +1,221 @@
+"""The measurements behind the report, from finished runs: per plane-shear run μ, φ, I and the
+cluster statistics; α with its finite-size rule; each wall run against the three models; the
+length scales ⟨ξ⟩ and ⟨ℓ⟩ with error bars and their force-balance null model."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.clusters import JammedClusters, LengthScaling, fit_length_scaling, local_slopes
+from ..analysis.contacts import ContactNetwork
+from ..analysis.profiles import read_profiles
+from ..continuum import LocalRheology, compare
+from ..continuum.compare import measured
+from ..continuum.models import cluster, mean_xi
+from ..rundir import RunDir
+from ..rundir.dumps import load
+from ..simulate.results import steady_frames
+from .plans import PAPER
+from .verdicts import judge
+
+#: Relative tolerance on I for two runs to count as the same state point.
+SAME_I = 0.05
+#: Draws of the parametric bootstrap of ⟨ξ⟩ and ⟨ℓ⟩ over the strips' μ error bars.
+LENGTH_DRAWS = 40
+#: A wall run flows when at least this fraction of its flowing strips has I resolved at 2σ.
+FLOWING_FRACTION = 0.5
+
+
+def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
+    """Per plane-shear run: I, mu, phi (with errors), whether it is steady, and the jammed-cluster
+    lengths with both ⟨ℓ⟩ (lmpgran.analysis.clusters.cluster_table)."""
+    rows = []
+    for directory in job_dirs:
+        run_dir = RunDir(directory)
+        record = run_dir.record()
+        universe = load(run_dir.dump)
+        frames = steady_frames(universe, record)
+        results = JammedClusters(universe.atoms).run(frames=frames).results
+        row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(frames),
+               "lengths": results.lengths, "steady": record.get("transient", {}).get("steady", True)}
+        for per in ("cluster", "grain"):
+            ell = results.table.estimate(per)
+            row[f"ell_{per}"], row[f"ell_{per}_err"] = ell.mean, ell.error
+        for name in ("I", "mu", "phi"):
+            row[name] = record["steady"][name]["mean"]
+            row[f"{name}_err"] = record["steady"][name]["error"]
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values("I").reset_index(drop=True)
+
+
+# ---- α: the finite-size rule ------------------------------------------------------------------
+
+def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
+    """⟨ℓ⟩_w per inertial number at the largest size run, and whether it may enter α.
+
+    A point is used only if ⟨ℓ⟩_w agrees (at 2σ, :func:`~.verdicts.judge`) at the two largest
+    sizes run at that I: a cluster the box cuts short makes ⟨ℓ⟩_w grow with the box. Otherwise
+    it is a lower bound of the unbounded system's ⟨ℓ⟩_w; a point run at one size only is not
+    checked, and not used.
+    """
+    runs = runs.sort_values("I").reset_index(drop=True)
+    groups, rows = [], []
+    for _, run in runs.iterrows():  # state points within SAME_I of each other
+        if groups and abs(run["I"] / groups[-1][0]["I"] - 1) <= SAME_I:
+            groups[-1].append(run)
+        else:
+            groups.append([run])
+    for group in groups:
+        by_size = sorted(group, key=lambda r: r["grains"])
+        large = by_size[-1]
+        row = {"I": large["I"], "grains": int(large["grains"]), "ell": large["ell_grain"],
+               "ell_err": large["ell_grain_err"]}
+        smaller = [r for r in by_size if r["grains"] < large["grains"]]
+        if not smaller:
+            row.update(compared="", use=False, status="not checked: one size run")
+        else:
+            other = smaller[-1]
+            diff = large["ell_grain"] - other["ell_grain"]
+            err = math.hypot(large["ell_grain_err"], other["ell_grain_err"])
+            verdict = judge(diff, err, 0.0)
+            row.update(compared=f"{int(other['grains'])} grains: {other['ell_grain']:.3g}", use=verdict == "agree",
+                       status="used" if verdict == "agree" else
+                       f"lower bound: moves with box size ({verdict} at 2σ)")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+class AlphaFit(NamedTuple):
+    """α from the points that pass the finite-size rule, and the local slopes of all points."""
+
+    fit: LengthScaling | None
+    points: pd.DataFrame
+    slopes: list
+
+
+def alpha_from_points(points: pd.DataFrame) -> AlphaFit:
+    """The weighted power-law fit ⟨ℓ⟩_w = k d/I^α over the used points (its ± inflated by
+    √(χ²/dof) when above 1), and the local slope per interval of I over every point."""
+    used = points[points["use"]]
+    fit = (fit_length_scaling(used["I"], used["ell"], errors=used["ell_err"]) if len(used) >= 2 else None)
+    slopes = local_slopes(points["I"], points["ell"], points["ell_err"]) if len(points) >= 2 else []
+    return AlphaFit(fit, points, slopes)
+
+
+def cutoff_scaling(sweep: pd.DataFrame, size_fits: list) -> LengthScaling | None:
+    """α from the cutoffs ℓc ∝ I^−α of the runs whose cutoff is resolved (error bar below ℓc),
+    weighted by their error bars; None with fewer than two such runs (two give dof = 0)."""
+    cutoffs = [(row["I"], f.cutoff, f.cutoff_err) for (_, row), f in zip(sweep.iterrows(), size_fits)
+               if f and f.cutoff_err < f.cutoff]
+    if len(cutoffs) < 2:
+        return None
+    I, ell, err = map(np.array, zip(*cutoffs))
+    return fit_length_scaling(I, ell, errors=err)
+
+
+# ---- wall runs ------------------------------------------------------------------------------
+
+def flows(profile: pd.DataFrame) -> bool:
+    """Whether a wall run flows: at least :data:`FLOWING_FRACTION` of its flowing strips have I
+    resolved at 2σ (the others creep below their own error bar)."""
+    I, err = profile["I"].to_numpy(float), profile["I_err"].to_numpy(float) if "I_err" in profile else None
+    if err is None:
+        return bool(np.any(I > 0))
+    return bool(np.mean(I > 2 * err) >= FLOWING_FRACTION)
+
+
+def wall_comparisons(job_dirs: list[tuple[str, Path]], fitted_law=None):
+    """Each wall run's measured profile against the three models (Figs. 6-8), scored under the
+    paper's law and, when given, the material's fitted law; and the runs left out, with why."""
+    out, left_out = [], {}
+    for label, directory in job_dirs:
+        profile = read_profiles(directory)
+        if profile is None:
+            left_out[label] = "no strip profiles"
+            continue
+        flowing = profile[profile["flow"]].reset_index(drop=True)
+        laws = {"paper": LocalRheology(PAPER["mu0"], PAPER["b"])}
+        if fitted_law is not None:
+            laws["fitted"] = fitted_law
+        out.append((label, compare(flowing, laws=laws)))
+    return out, left_out
+
+
+class LengthScales(NamedTuple):
+    """⟨ξ⟩ and ⟨ℓ⟩ of one wall run (the paper's definitions on its measured μ(y)), with error
+    bars, and what the same definitions give on its force-balance profile (the null model)."""
+
+    xi: float
+    xi_err: float
+    ell: float
+    ell_err: float
+    ratio: float
+    ratio_err: float
+    null_xi: float
+    null_ell: float
+
+    @property
+    def null_ratio(self) -> float:
+        return self.null_xi / self.null_ell
+
+
+def _lengths(y, mu, P, law, A: float) -> tuple[float, float]:
+    return mean_xi(y, mu, law.mu0, A, 1.0), cluster(y, mu, P, law=law).mean_length
+
+
+def force_balance_mu(y, profile: pd.DataFrame) -> np.ndarray:
+    """μ(y) as the momentum balance makes it: the shear stress and the pressure are linear in y
+    in a steady layer (gravity and wall forces only), so each is replaced by its weighted
+    straight line through the measured strips, and μ = τ/P."""
+    def line(column):
+        values = profile[column].to_numpy(float)
+        err = profile[f"{column}_err"].to_numpy(float) if f"{column}_err" in profile else np.ones_like(values)
+        ok = np.isfinite(values) & np.isfinite(err) & (err > 0)
+        slope, intercept = np.polyfit(y[ok], values[ok], 1, w=1 / err[ok])
+        return slope * y + intercept
+    return -line("sigma_xy") / line("sigma_yy")
+
+
+def length_scales(comparison, law=None, A: float = 0.41, draws: int = LENGTH_DRAWS, seed: int = 0) -> LengthScales:
+    """⟨ξ⟩, ⟨ℓ⟩ and their ratio for one wall run, with error bars from a parametric bootstrap
+    over the strips' μ error bars (each strip drawn independently; ``draws`` draws, fixed
+    ``seed``), and the null model on the force-balance μ(y) (:func:`force_balance_mu`)."""
+    law = law or LocalRheology(PAPER["mu0"], PAPER["b"])
+    m = measured(comparison.profile)
+    xi, ell = _lengths(m.y, m.mu, m.P, law, A)
+    mu_err = m.data["mu_err"].to_numpy(float) if "mu_err" in m.data else np.zeros_like(m.mu)
+    mu_err = np.where(np.isfinite(mu_err), mu_err, 0.0)
+    rng = np.random.default_rng(seed)
+    samples = np.array([_lengths(m.y, m.mu + rng.normal(0.0, 1.0, m.mu.size) * mu_err, m.P, law, A)
+                        for _ in range(draws)])
+    xi_err, ell_err = samples.std(axis=0, ddof=1)
+    ratio_err = float(np.std(samples[:, 0] / samples[:, 1], ddof=1))
+    null_mu = np.sign(m.mu) * np.abs(force_balance_mu(m.y, m.data)) if "sigma_xy" in m.data else m.mu
+    null_xi, null_ell = _lengths(m.y, null_mu, m.P, law, A)
+    return LengthScales(xi, float(xi_err), ell, float(ell_err), xi / ell, ratio_err, null_xi, null_ell)
+
+
+def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
+    """Per plane-shear run with a contact dump: I and the contact network over its steady
+    snapshots (each ± from lmpgran.stats); and how many runs had no contact dump."""
+    rows, skipped = [], 0
+    for directory in job_dirs:
+        run_dir = RunDir(directory)
+        if not run_dir.contacts.exists():
+            skipped += 1
+            continue
+        record = run_dir.record()
+        universe = load(run_dir.dump)
+        res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
+        row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
+        for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
+                          ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
+            row[key], row[f"{key}_err"] = res[name].mean, res[name].error
+        row["n_eff"] = res["Z"].n_eff
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
+

@@ -1,0 +1,162 @@
+"""The report's wall sections: Figs. 6-8 against the three models, the calibration of A and k,
+and ⟨ξ⟩, ⟨ℓ⟩ per run against the paper's guide and the force-balance null model."""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from .. import fmt
+from ..continuum import LocalRheology, fit_nonlocal
+from ..continuum import figures as model_figures
+from ..continuum.compare import REGIONS, SCORE_STRAIN
+from ..stats import mean_over_runs
+from .markdown import table
+from .measure import flows, length_scales
+from .plans import PAPER
+from .verdicts import Claim, judge
+
+#: "Similar" for ⟨ξ⟩ and ⟨ℓ⟩ (Sect. 4, Fig. 8) as an equivalence: log10(⟨ξ⟩/⟨ℓ⟩) within a factor
+#: of 2 (±0.3 dex) of the paper's guide for the eye, ⟨ξ⟩ = ⟨ℓ⟩/√24.
+XI_ELL_MARGIN_DEX = math.log10(2.0)
+GUIDE_DEX = math.log10(PAPER["xi_over_ell"])
+
+
+def row_of(label: str) -> str:
+    """The Table 1 row of a wall run: its label without the ``-quick`` of the scaled-down version."""
+    return re.sub(r"-quick$", "", label)
+
+
+def flowing_runs(comparisons) -> tuple[list, dict[str, str]]:
+    """The wall runs that flow, and those that do not, named with why (:func:`.measure.flows`)."""
+    kept, left = [], {}
+    for label, c in comparisons:
+        if flows(c.profile):
+            kept.append((label, c))
+        else:
+            left[label] = "does not flow (fewer than half its strips have I resolved at 2σ)"
+    return kept, left
+
+
+def one_per_row(comparisons, heights: dict[str, float]) -> tuple[list, dict[str, str]]:
+    """One run per Table 1 row, the tallest, so that the quick and full versions of a row are not
+    pooled; the others are named."""
+    best, left = {}, {}
+    for label, c in comparisons:
+        row = row_of(label)
+        if row not in best or heights.get(label, 0) > heights.get(best[row][0], 0):
+            if row in best:
+                left[best[row][0]] = f"not pooled with {label}, the taller run of row {row}"
+            best[row] = (label, c)
+        else:
+            left[label] = f"not pooled with {best[row][0]}, the taller run of row {row}"
+    return list(best.values()), left
+
+
+def section_walls(comparisons, left_out: dict[str, str], scales: dict, figures: Path) -> list[str]:
+    """Figs. 6-7 per run, the model errors, and Fig. 8 of the flowing runs with error bars."""
+    lines = ["", "## Figs. 6–8: wall flows against the local, cooperative and cluster models", ""]
+    if not comparisons:
+        return lines + ["No wall run with profiles is finished here."]
+    rows = []
+    for label, comparison in comparisons:
+        model_figures.profiles_figure(comparison, [label], figures / f"fig67_{label}.png")
+        lines.append(f"![{label}](figures/fig67_{label}.png)")
+        for model, err in comparison.errors.iterrows():
+            rows.append({"run": label, "law": err["law"], "model": model, "log_rms": err["log_rms"],
+                         **{f"log_rms {r}": err[f"log_rms_{r}"] for r in REGIONS},
+                         "strips (wall/flow/creep)": "/".join(str(int(err[f"n_{r}"])) for r in REGIONS),
+                         "rel_L2": err["rel_l2"], "mean_length": err["mean_length"]})
+    shown = [(label, c) for label, c in comparisons if label in scales]
+    model_figures.mean_lengths_figure([c for _, c in shown], [label for label, _ in shown],
+                                      figures / "fig8_mean_lengths.png",
+                                      errors=[(scales[label].xi_err, scales[label].ell_err) for label, _ in shown])
+    lines += ["", "Log error RMS of log10(I_model/I_DEM) of each model, under the paper's law and the law fitted "
+              "on this material's plane-shear runs, over the strips each scored by its own error bar: a strip "
+              f"counts when its I is resolved at 2σ and it has seen a strain of at least {SCORE_STRAIN:g} (the "
+              "paper's); all of them, those within 2d of a wall, the flowing ones (|μ| > 0.26) and the creeping "
+              "ones (|μ| ≤ 0.26). The relative L2 error weighs only the fastest strips.", "",
+              table(pd.DataFrame(rows)), "", "![Fig. 8](figures/fig8_mean_lengths.png)", "",
+              "Fig. 8: ⟨ℓ⟩ against ⟨ξ⟩ of the flowing runs, with error bars from the strips' μ errors, and the "
+              "paper's guide for the eye ⟨ξ⟩ = ⟨ℓ⟩/√24."]
+    if left_out:
+        lines += ["", "Left out of Fig. 8: " + "; ".join(f"{k}: {v}" for k, v in left_out.items()) + "."]
+    return lines
+
+
+def section_calibration(comparisons, fitted_law) -> list[str]:
+    """The cooperative A and the cluster prefactor k fitted on all wall profiles at once."""
+    if not comparisons:
+        return []
+    profiles = [c.profile.drop(columns=["scored", "region"]) for _, c in comparisons]
+    laws = {"paper": LocalRheology(PAPER["mu0"], PAPER["b"])}
+    if fitted_law is not None:
+        laws["fitted"] = fitted_law
+    rows = []
+    for law_name, law in laws.items():
+        for model, paper in (("cooperative", 0.41), ("cluster", 1.0)):
+            try:
+                f = fit_nonlocal(profiles, model=model, law=law)
+            except Exception as exc:  # a fit that cannot run is reported, not hidden
+                rows.append({"law": law_name, "model": model, "fitted": f"failed: {exc}"})
+                continue
+            rows.append({"law": law_name, "model": model, "parameter": f.parameter, "paper": paper,
+                         "fitted": fmt.estimate(f.value, f.error),
+                         "verdict": "at the search bound: not resolved" if f.at_bound else judge(f.value, f.error, paper),
+                         "log_rms at fit": f.log_rms, "strips": f.n_layers, "g": f.inefficiency})
+    return ["", "## Calibrating the nonlocal models on these wall runs", "",
+            f"A (cooperative) and k in ℓ = k d/√I (cluster), fitted in log space on all {len(profiles)} wall "
+            "profiles at once over the scored strips; error bars from the residual scatter, inflated by the "
+            "statistical inefficiency g of the residuals along y. Where ℓ is capped by the distance to a wall "
+            "or to μ = 0 at every strip, I(y) does not depend on k: a fitted k is then only a lower bound.", "",
+            table(pd.DataFrame(rows))]
+
+
+def measure_length_scales(comparisons) -> dict:
+    """⟨ξ⟩, ⟨ℓ⟩ with error bars and the null model, per run (:func:`.measure.length_scales`)."""
+    return {label: length_scales(c) for label, c in comparisons}
+
+
+def xi_ell_claim(scales: dict, left_out: dict[str, str]) -> Claim:
+    """"⟨ξ⟩ and ⟨ℓ⟩ appear to be similar" (Sect. 4) as an equivalence: the mean over runs (one per
+    row, flowing) of log10(⟨ξ⟩/⟨ℓ⟩) within ±XI_ELL_MARGIN_DEX of the guide ⟨ξ⟩ = ⟨ℓ⟩/√24."""
+    values = {label: math.log10(s.ratio) for label, s in scales.items() if s.ratio > 0 and math.isfinite(s.ratio)}
+    dropped = {label: "⟨ξ⟩/⟨ℓ⟩ not finite (|μ| = μ0 over a whole interval makes ⟨ξ⟩ infinite)"
+               for label in scales if label not in values}
+    mean = mean_over_runs(list(values.values()))
+    out = {**left_out, **dropped}
+    return Claim("log10(⟨ξ⟩/⟨ℓ⟩) (similar: within a factor 2 of the guide 1/√24)", mean.mean, mean.error, GUIDE_DEX,
+                 "≈", f"{len(values)} flowing wall runs, one per row: {', '.join(values)}",
+                 margin=XI_ELL_MARGIN_DEX, left_out="; ".join(f"{k}: {v}" for k, v in out.items()))
+
+
+def section_xi_over_ell(scales: dict, heights: dict[str, float], left_out: dict[str, str]) -> list[str]:
+    """⟨ξ⟩ and ⟨ℓ⟩ per run with error bars, beside the null model and the √24 guide."""
+    if not scales:
+        return []
+    rows = []
+    for label, s in scales.items():
+        rows.append({"run": label, "H/d": heights.get(label), "⟨ξ⟩": fmt.estimate(s.xi, s.xi_err),
+                     "⟨ℓ⟩": fmt.estimate(s.ell, s.ell_err), "⟨ξ⟩/⟨ℓ⟩": fmt.estimate(s.ratio, s.ratio_err),
+                     "null model ⟨ξ⟩/⟨ℓ⟩": fmt.number(s.null_ratio, 3),
+                     "guide 1/√24": fmt.number(PAPER["xi_over_ell"], 3),
+                     "within a factor 2 of the guide": judge(math.log10(s.ratio), s.ratio_err / (s.ratio * math.log(10)),
+                                                             GUIDE_DEX, "≈", margin=XI_ELL_MARGIN_DEX)
+                     if s.ratio > 0 and s.ratio_err > 0 else "unresolved"})
+    lines = ["", "## ⟨ξ⟩ and ⟨ℓ⟩ per wall run", "",
+             "The paper (Sect. 4, Fig. 8) says the two averages \"appear to be similar\" and draws ⟨ξ⟩ = ⟨ℓ⟩/√24 "
+             "as a guide for the eye; 1/√24 is not a measured value. With ℓ capped at the walls and at μ = 0, "
+             "⟨ℓ⟩ is nearly geometry (L/4 in PSG, L/8 in PF when capped everywhere) while ⟨ξ⟩ does not depend on "
+             "H, so the ratio falls as 1/H by definition. The null model applies the same definitions to the "
+             "run's force-balance profile (shear stress and pressure each the straight line the momentum "
+             "balance makes them, μ = τ/P): where the measured ratio equals the null model's, the ratio says "
+             "nothing about clusters. ⟨ξ⟩ integrates the divergence at |μ| = μ0 analytically (exact for the "
+             "piecewise-linear μ(y)); it is infinite only where |μ| = μ0 over a whole interval, and such a run is "
+             "named below, not dropped. Error bars: "
+             "a parametric bootstrap over the strips' μ error bars (strips drawn independently).", "",
+             table(pd.DataFrame(rows))]
+    if left_out:
+        lines += ["", "Left out of the claim: " + "; ".join(f"{k}: {v}" for k, v in left_out.items()) + "."]
+    return lines

@@ -1,0 +1,157 @@
+"""The report's verdicts rest on what the evidence carries (issue 23): runs are independent
+samples, a fit without degrees of freedom decides nothing, "similar" is an equivalence with a
+stated margin, α uses only points that do not move with the box, and ⟨ξ⟩ stays finite on a
+noisy profile that crosses μ0."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import integrate
+
+from lmpgran.analysis.clusters import cluster_table, fit_length_scaling, local_slopes, mean_length_estimate
+from lmpgran.continuum.models import cooperative
+from lmpgran.errors import InputError
+from lmpgran.report import Claim, judge, verdicts
+from lmpgran.report.measure import alpha_from_points, finite_size_points
+from lmpgran.stats import estimate, mean_over_runs
+
+
+# ---- runs are independent samples -------------------------------------------------------------
+
+def test_mean_over_runs_does_not_depend_on_the_order_of_the_runs():
+    # Sorted values look like a drifting series to a time-series estimator (g > 1); as runs they are not.
+    values = np.linspace(0.3, 1.1, 12)
+    shuffled = np.random.default_rng(3).permutation(values)
+    a, b = mean_over_runs(values), mean_over_runs(shuffled)
+    assert a.error == pytest.approx(b.error, rel=1e-12) and a.mean == pytest.approx(b.mean)
+    assert estimate(values, warn=False).error > 1.5 * estimate(shuffled, warn=False).error  # the old bug
+    # The standard error widened to a t interval: 2σ is the 95 % interval of 12 runs.
+    t95 = 2.2009852
+    assert a.error == pytest.approx(values.std(ddof=1) / math.sqrt(12) * t95 / 1.959964, rel=1e-6)
+    assert a.n_eff == 12 and a.inefficiency == 1.0
+
+
+def test_mean_over_runs_needs_three_runs_for_an_error_bar():
+    assert math.isnan(mean_over_runs([0.2, 0.4]).error)
+    assert mean_over_runs([0.2, 0.4, np.nan]).n_eff == 2  # a nan run is counted out, not averaged
+
+
+# ---- one verdict rule ---------------------------------------------------------------------------
+
+def test_a_fit_with_no_degrees_of_freedom_is_unresolved():
+    # Two points: a line through them fits exactly and its error bar measures nothing.
+    two = fit_length_scaling([0.05, 0.1], [108.0, 9.2], errors=[67.0, 0.9])
+    assert two.dof == 0 and math.isnan(two.alpha_err)
+    assert judge(two.alpha, 0.9, 0.5, dof=two.dof) == "unresolved"  # even with an error bar given
+    assert Claim("α (cutoff ℓc)", 3.56, 0.9, 0.5, dof=0).verdict == "unresolved"
+    assert Claim("α (cutoff ℓc)", 3.56, 0.9, 0.5).verdict == "disagree"  # what the old report said
+
+
+def test_similar_is_an_equivalence_with_a_margin():
+    # Inside the margin at 2σ: equivalent; wholly outside: not; straddling it: unresolved.
+    assert judge(0.02, 0.02, 0.0, "≈", margin=0.1) == "agree"
+    assert judge(0.3, 0.05, 0.0, "≈", margin=0.1) == "disagree"
+    assert judge(0.08, 0.02, 0.0, "≈", margin=0.1) == "unresolved"
+    # An exact-equality test calls a tiny, well-measured difference a disagreement; the equivalence does not.
+    assert judge(0.0656, 0.02, 0.0) == "disagree" and judge(0.0656, 0.01, 0.0, "≈", margin=0.1) == "agree"
+    with pytest.raises(InputError, match="margin"):
+        judge(0.0, 0.1, 0.0, "≈")
+
+
+def test_the_verdicts_table_names_what_was_left_out():
+    claim = Claim("α", 0.4, 0.02, 0.5, note="3 points", left_out="I = 0.002: lower bound", dof=1)
+    row = verdicts([claim]).iloc[0]
+    assert row["verdict"] == "disagree" and row["left out"] == "I = 0.002: lower bound"
+    assert row["ours"] == "0.400 ± 0.020"
+
+
+# ---- α and the box ------------------------------------------------------------------------------
+
+def _runs(alpha=0.5, k=0.8, noise=0.02):
+    """⟨ℓ⟩_w = k/I^α, cut at 0.44 of the box side (box side √N), at two sizes per I."""
+    rows = []
+    for I in (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1):
+        for grains in (1000, 4000):
+            ell = min(k / I ** alpha, 0.44 * math.sqrt(grains))
+            rows.append({"I": I, "grains": grains, "ell_grain": ell, "ell_grain_err": noise * ell})
+    return pd.DataFrame(rows)
+
+
+def test_alpha_uses_only_the_points_that_do_not_move_with_the_box():
+    runs = _runs()
+    naive = fit_length_scaling(*(runs[runs["grains"] == 4000][c] for c in ("I", "ell_grain")),
+                               errors=runs[runs["grains"] == 4000]["ell_grain_err"])
+    assert naive.alpha < 0.48 and naive.chi2_dof > 1  # the capped point flattens α
+    points = finite_size_points(runs)
+    # k/I^0.5 > 0.44·√1000 = 13.9 below I ≈ 0.0033: those points move with the box.
+    assert list(points["use"]) == [False, False, False, True, True, True, True, True]
+    assert all(points[~points["use"]]["status"].str.startswith("lower bound"))
+    fit = alpha_from_points(points).fit
+    assert fit.alpha == pytest.approx(0.5, abs=1e-9) and fit.dof == 3
+
+
+def test_a_point_run_at_one_size_is_not_used():
+    runs = _runs()
+    points = finite_size_points(runs[~((runs["I"] == 0.1) & (runs["grains"] == 1000))])
+    assert not points[points["I"] == 0.1]["use"].item()
+    assert points[points["I"] == 0.1]["status"].item() == "not checked: one size run"
+
+
+def test_alpha_error_is_inflated_by_the_scatter():
+    I = np.array([0.005, 0.01, 0.02, 0.05, 0.1])
+    ell = 0.8 / I ** 0.5 * np.array([1.1, 0.9, 1.1, 0.9, 1.1])  # 10 % scatter, 1 % error bars
+    fit = fit_length_scaling(I, ell, errors=0.01 * ell)
+    # Equal relative error bars: inflated by √(χ²/dof), the weighted fit's ± is that of the scatter.
+    scatter = fit_length_scaling(I, ell)
+    assert fit.chi2_dof > 50
+    assert fit.alpha_err == pytest.approx(scatter.alpha_err, rel=1e-9)
+    assert fit_length_scaling(I, ell, errors=0.5 * ell).alpha_err > scatter.alpha_err  # never deflated
+
+
+def test_local_slopes_show_curvature():
+    I = np.array([0.001, 0.01, 0.1])
+    ell = np.array([10.0, 10.0 / 10 ** 0.35, 10.0 / 10 ** 0.35 / 10 ** 0.5])
+    slopes = local_slopes(I, ell, 0.01 * ell)
+    assert [round(s[2], 6) for s in slopes] == [0.35, 0.5]
+    assert slopes[0][3] == pytest.approx(math.hypot(0.01, 0.01) / math.log(10))
+
+
+# ---- one cluster table --------------------------------------------------------------------------
+
+def test_cluster_table_reduces_the_cluster_lengths_once():
+    frames = [np.array([1.7, 2.0, 4.0]), np.array([]), np.array([3.0])]
+    table = cluster_table(frames)
+    assert list(table.frames["n_clusters"]) == [3, 0, 1]
+    assert table.frames["mean_length"].iloc[0] == pytest.approx(7.7 / 3)
+    assert table.frames["mean_length_per_grain"].iloc[0] == pytest.approx((1.7**3 + 8 + 64) / (1.7**2 + 4 + 16))
+    assert math.isnan(table.frames["mean_length"].iloc[1])
+    assert table.ell_grain.mean == mean_length_estimate(frames, "grain", warn=False).mean
+    assert math.isnan(cluster_table([np.array([])]).ell_grain.mean)  # no cluster: nan, not an error
+
+
+# ---- ⟨ξ⟩ across μ0 ------------------------------------------------------------------------------
+
+def _quad_mean_xi(y, mu, mu0=0.26, A=0.41):
+    """The same integral by adaptive quadrature, split at every node and root of |μ| − μ0."""
+    g = np.abs(mu) - mu0
+    roots = [y[i] + (y[i + 1] - y[i]) * g[i] / (g[i] - g[i + 1]) for i in range(len(y) - 1) if g[i] * g[i + 1] < 0]
+    edges = np.union1d(y, roots)
+    total = sum(integrate.quad(lambda s: 1 / np.sqrt(abs(abs(np.interp(s, y, mu)) - mu0)), a, b, limit=200)[0]
+                for a, b in zip(edges[:-1], edges[1:]))
+    return A * total / (y[-1] - y[0])
+
+
+def test_mean_xi_is_finite_on_a_noisy_profile_that_crosses_mu0():
+    rng = np.random.default_rng(1)
+    y = np.linspace(0, 30, 61)
+    crossings = 0
+    for _ in range(40):
+        mu = 0.26 + 0.05 * (y / 30 - 0.5) + rng.normal(0, 0.01, y.size)
+        crossings += np.sum(np.diff(np.sign(np.abs(mu) - 0.26)) != 0)
+        result = cooperative(y, mu, np.ones_like(y))
+        assert np.isfinite(result.mean_length)
+        assert result.mean_length == pytest.approx(_quad_mean_xi(y, mu), rel=1e-6)
+    assert crossings > 100  # the profiles cross μ0 many times, often within one grid cell
