@@ -24,11 +24,15 @@ def test_report_holds_every_figure_and_the_numbers_table(tmp_path):
         assert (report.parent / image).stat().st_size > 10_000  # a real picture, not an empty file
     for quantity in ("μ0", "| b |", "α (", "⟨ξ⟩/⟨ℓ⟩"):
         assert quantity in text
-    assert "agree" in text
+    # The report opens with its verdicts and a summary; the machinery comes after.
+    sections = re.findall(r"^## (.+)$", text, flags=re.M)
+    assert sections[0] == "Verdicts" and text.index("Of the paper's") < text.index("## Fig. 1")
+    assert "runs behind this report took" in text.split("## Verdicts")[0]  # what the runs took, not an estimate
+    assert re.search(r"at commit [0-9a-f]{12}|at commit no commit", text)
     # A second call reuses every finished run.
     again = reproduce(tmp_path / "out", plan=TINY, workers=2, accuracy=False, progress=False)
     def numbers(report_text):
-        return report_text.split("## The paper")[1].split("## Model only")[0]
+        return report_text.split("## Verdicts")[1].split("## Model only")[0]
 
     assert numbers(again.read_text()) == numbers(text)
 
