@@ -8,13 +8,14 @@ from __future__ import annotations
 import html
 import math
 
+from . import fmt
 from .stats import Estimate
 
 _LEFT = " style='text-align:left'"
 
 
 def _number(value) -> str:
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return fmt.number(value) if isinstance(value, float) else str(value)
 
 
 def html_table(title: str, rows: dict, estimates: dict[str, Estimate] | None = None, table=None) -> str:
@@ -27,7 +28,7 @@ def html_table(title: str, rows: dict, estimates: dict[str, Estimate] | None = N
         for name, e in estimates.items():
             n_eff = f"{e.n_eff:.0f}" if math.isfinite(e.n_eff) else "–"
             g = f"{e.inefficiency:.3g}" if math.isfinite(e.inefficiency) else "–"
-            body += (f"<tr><th{_LEFT}>{html.escape(name)}</th><td>{e.mean:.4g} ± {e.error:.2g}</td>"
+            body += (f"<tr><th{_LEFT}>{html.escape(name)}</th><td>{fmt.estimate(e.mean, e.error)}</td>"
                      f"<td>{g}</td><td>{n_eff}</td></tr>")
     text = f"<table><caption{_LEFT}><b>{html.escape(title)}</b></caption>{body}</table>"
     if table is not None:

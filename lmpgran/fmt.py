@@ -18,8 +18,8 @@ import math
 
 ERROR_DIGITS = 2
 BARE_DIGITS = 4
-#: Fixed-point notation while the last printed digit lies within 10^-6 .. 10^5.
-FIXED_RANGE = (-6, 5)
+#: Fixed-point notation while the last printed digit lies within 10^-8 .. 10^5.
+FIXED_RANGE = (-8, 5)
 NOT_DETERMINED = "not determined"
 
 

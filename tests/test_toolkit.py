@@ -10,6 +10,7 @@ import pytest
 from matplotlib.figure import Figure
 
 import lmpgran
+from lmpgran import fmt
 from lmpgran.analysis import ContactNetwork, StripProfiles, figures, jammed_clusters, triangulate, \
     velocity_gradient
 from lmpgran.cli import main
@@ -200,7 +201,7 @@ def test_notebook_views(study):
     result = result_of(study.jobs[0].directory)
     view = result._repr_html_()
     assert view.startswith("<table>") and "RunResult: plane-shear" in view
-    assert f"{result.mu.mean:.4g} ± {result.mu.error:.2g}" in view and "grains=200" in view
+    assert fmt.estimate(result.mu.mean, result.mu.error) in view and "grains=200" in view
     assert git_state(REPO)["commit"][:10] in view
     view = study._repr_html_()
     assert "Study toolkit" in view and "4 (3 done)" in view
@@ -212,9 +213,9 @@ def test_notebook_views(study):
     view = comparison._repr_html_()
     assert "Comparison" in view and "log_rms" in view and view.count("<tr") >= 4 + 3
     fit = fit_local([0.01, 0.03, 0.1], [0.27, 0.29, 0.37], [0.01, 0.01, 0.01])
-    assert f"{fit.mu0:.4g} ± {fit.mu0_err:.2g}" in fit._repr_html_()
+    assert fmt.estimate(fit.mu0, fit.mu0_err) in fit._repr_html_()
     nonlocal_fit = fit_nonlocal(profile, walls=[(0, 60)])
-    assert f"{nonlocal_fit.value:.4g} ± {nonlocal_fit.error:.2g}" in nonlocal_fit._repr_html_()
+    assert fmt.estimate(nonlocal_fit.value, nonlocal_fit.error) in nonlocal_fit._repr_html_()
 
 
 @pytest.mark.lammps

@@ -11,7 +11,7 @@ from scipy.optimize import least_squares
 from ..display import html_table
 from ..errors import InputError
 from ..stats import Estimate, statistical_inefficiency
-from .compare import Comparison, compare, log_errors, measure_noise_floor, measured
+from .compare import Comparison, compare, log_errors, measure_noise_floor, measured, resolved_strips
 from .models import DEFAULT_LAW, MODELS
 
 #: model -> (the keyword of the fitted parameter in the model function, the paper's value).
@@ -55,8 +55,9 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
 
     ``profile`` is a strip profile (DataFrame, as :func:`~.compare.compare` takes) or a list of
     them, fitted together with one value; ``walls`` is None or one entry per profile. The
-    residuals are log10(I_model/I_DEM) over the strips :func:`~.compare.compare` scores (above
-    each run's noise floor, outside the wall roughness), minimised in least squares. The error
+    residuals are log10(I_model/I_DEM) over the strips :func:`~.compare.compare` scores (I
+    resolved by each strip's own error bar, strain seen >= 5, outside the wall roughness:
+    :func:`~.compare.resolved_strips`), minimised in least squares. The error
     bar is the least-squares one with the residual scatter as the noise (as curve_fit without
     sigma), so it includes the model's misfit; because neighbouring strips' residuals are
     correlated, its variance is multiplied by their statistical inefficiency g along y
@@ -78,7 +79,7 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     for p, w in zip(profiles, walls):
         m = measured(p)
         floor = measure_noise_floor(m)[0] if noise_floor is None else float(noise_floor)
-        scored = m.usable & (m.I > floor)
+        scored = resolved_strips(m, floor)  # the strips compare() scores
         cases.append((m, w, floor, scored))
     n = sum(int(c[3].sum()) for c in cases)
     if n < 2:
