@@ -9,6 +9,9 @@ Without a usable error bar the value keeps :data:`BARE_DIGITS` significant digit
 * error nan (not known): ``0.7827 (no error bar)``;
 * value nan or inf: ``not determined``.
 
+CSV summaries keep numbers: :func:`round_table` rounds each ``x`` with an ``x_err`` column by
+the same rule (``0.7827, 0.0009721`` -> ``0.7827, 0.00097``).
+
 Very large or small numbers (decimal place beyond :data:`FIXED_RANGE`) share one power of
 ten: ``(1.234 ± 0.056)e-07``.
 """
@@ -32,6 +35,35 @@ def _place(error: float) -> int:
     if rounded >= 10 ** (exponent + 1):
         place += 1
     return place
+
+
+def rounded(value: float, error: float) -> tuple[float, float]:
+    """``(value, error)`` as numbers, rounded by the rule (the error to ERROR_DIGITS significant
+    digits, the value to the same decimal place); unchanged where the error is 0, nan or inf."""
+    value, error = float(value), float(error)
+    if not (math.isfinite(value) and math.isfinite(error) and error != 0):
+        return value, error
+    place = _place(abs(error))
+    return round(value, -place), round(error, -place)
+
+
+def round_table(frame):
+    """A copy of a table (pandas DataFrame) with every column ``x`` that has an ``x_err`` beside
+    it rounded by the rule, row by row, for the CSV summaries: still numbers, no raw float digits."""
+    out = frame.copy()
+    for column in frame.columns:
+        error = f"{column}_err"
+        if error not in frame.columns:
+            continue
+        pairs = [rounded(v, e) if _is_number(v) and _is_number(e) else (v, e)
+                 for v, e in zip(frame[column], frame[error])]
+        out[column] = [v for v, _ in pairs]
+        out[error] = [e for _, e in pairs]
+    return out
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) or hasattr(value, "dtype")
 
 
 def number(value: float, digits: int = BARE_DIGITS) -> str:

@@ -39,3 +39,15 @@ def test_a_negative_error_is_its_size():
 def test_estimates_print_by_the_rule():
     e = Estimate(0.7827, 0.0009721, 2.0, 50.0)
     assert f"{e}".startswith("0.78270 ± 0.00097 (g=2, n_eff=50)")
+
+
+def test_csv_summaries_round_by_the_same_rule():
+    import pandas as pd
+
+    table = pd.DataFrame({"I": [0.01, 0.1], "mu": [0.2679123, 0.386], "mu_err": [0.001871, 0.0],
+                          "mu_n_eff": [50.3, 12.0], "label": ["a", "b"]})
+    out = fmt.round_table(table)
+    assert out["mu"].tolist() == [0.2679, 0.386] and out["mu_err"].tolist() == [0.0019, 0.0]
+    assert out["I"].tolist() == [0.01, 0.1] and out["mu_n_eff"].tolist() == [50.3, 12.0]  # no error column
+    assert fmt.rounded(0.7827, 0.0009721) == (0.7827, 0.00097)
+    assert fmt.rounded(0.7827, float("nan"))[0] == 0.7827

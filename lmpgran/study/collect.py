@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .. import fmt
 from ..errors import InputError
 from ..rundir import atomic, read_json, write_json
 from .points import Job, Study
@@ -83,7 +84,7 @@ def collect(study: Study, *, write: bool = True, figures: bool = True) -> dict[s
         out.mkdir(parents=True, exist_ok=True)
         for kind, table in tables.items():
             with atomic(out / f"{kind}.csv") as tmp:
-                table.to_csv(tmp, index=False)
+                fmt.round_table(table).to_csv(tmp, index=False)  # each value to its error's digits
             if figures:
                 _figure(table, out / f"{kind}.png", f"{study.name}: {kind}")
     return tables
