@@ -155,3 +155,72 @@ def test_mean_xi_is_finite_on_a_noisy_profile_that_crosses_mu0():
         assert np.isfinite(result.mean_length)
         assert result.mean_length == pytest.approx(_quad_mean_xi(y, mu), rel=1e-6)
     assert crossings > 100  # the profiles cross μ0 many times, often within one grid cell
+
+
+# ---- ⟨ξ⟩ and ⟨ℓ⟩ per run, against the null model --------------------------------------------
+
+def _wall_run(height=60.0, mu_err=0.0, I_err_factor=0.1, mu_noise=0.0, seed=0):
+    from lmpgran.continuum import cases, compare
+
+    y, mu, P = cases.psg(H=height)
+    profile = cases.synthetic_profile(y, mu, P, scatter=0.0)
+    rng = np.random.default_rng(seed)
+    profile["mu"] = profile["mu"] + mu_noise * rng.standard_normal(len(profile))
+    profile["sigma_xy"] = -profile["mu"] * profile["P"]
+    profile = profile.assign(mu_err=mu_err, sigma_xy_err=mu_err, sigma_yy_err=mu_err,
+                             I_err=I_err_factor * profile["I"])
+    return compare(profile, walls=(0, height))
+
+
+def test_the_null_model_is_the_measurement_on_a_force_balance_profile():
+    from lmpgran.report.measure import length_scales
+
+    exact = length_scales(_wall_run(mu_err=0.0))
+    assert exact.null_ratio == pytest.approx(exact.ratio, rel=1e-9)  # nothing beyond the momentum balance
+    assert exact.xi_err < 1e-12 * exact.xi and exact.ell_err < 1e-12 * exact.ell  # no μ error: no spread (round-off)
+    noisy = length_scales(_wall_run(mu_err=0.005, mu_noise=0.005))
+    assert noisy.xi_err > 0 and noisy.ratio_err > 0
+    assert noisy.null_ratio == pytest.approx(exact.ratio, rel=0.05)  # the straight lines see through the noise
+
+
+def test_quick_and_full_rows_are_not_pooled_and_runs_that_do_not_flow_are_named():
+    from lmpgran.report.measure import length_scales
+    from lmpgran.report.walls import flowing_runs, one_per_row, xi_ell_claim
+
+    runs = [("psg-60-a-quick", _wall_run(20.0)), ("psg-60-a", _wall_run(60.0)),
+            ("psg-30-a", _wall_run(30.0)), ("pf-80-a-quick", _wall_run(20.0, I_err_factor=1.0))]
+    flowing, not_flowing = flowing_runs(runs)
+    assert list(not_flowing) == ["pf-80-a-quick"] and "does not flow" in not_flowing["pf-80-a-quick"]
+    heights = {"psg-60-a-quick": 20.0, "psg-60-a": 60.0, "psg-30-a": 30.0, "pf-80-a-quick": 20.0}
+    rows, not_pooled = one_per_row(flowing, heights)
+    assert [label for label, _ in rows] == ["psg-60-a", "psg-30-a"]
+    assert "not pooled with psg-60-a" in not_pooled["psg-60-a-quick"]
+    scales = {label: length_scales(c) for label, c in rows}
+    claim = xi_ell_claim(scales, {**not_flowing, **not_pooled})
+    assert claim.value == pytest.approx(np.mean([math.log10(s.ratio) for s in scales.values()]))
+    assert math.isnan(claim.error) and claim.verdict == "unresolved"  # two rows: no error bar over runs
+    assert "pf-80-a-quick" in claim.left_out and "psg-60-a-quick" in claim.left_out
+    assert claim.relation == "≈" and claim.margin == pytest.approx(math.log10(2))
+
+
+# ---- a report in docs/ comes from a clean tree --------------------------------------------------
+
+def test_reproduce_refuses_a_dirty_tree_into_docs(tmp_path):
+    import subprocess
+
+    from lmpgran.report import check_clean
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", "code.py")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "one")
+    assert check_clean(tmp_path / "docs" / "report", False, tmp_path)["dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    with pytest.raises(InputError, match="--allow-dirty"):
+        check_clean(tmp_path / "docs" / "report", False, tmp_path)
+    assert check_clean(tmp_path / "docs" / "report", True, tmp_path)["dirty"] is True
+    assert check_clean(tmp_path / "elsewhere", False, tmp_path)["dirty"] is True  # outside docs/: allowed

@@ -141,7 +141,9 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
                      "⟨ℓ⟩ over clusters": (sweep["ell_cluster"], scaling["cluster"])},
         figures / "fig4b_mean_length.png",
         errors={"⟨ℓ⟩ weighted by grains": sweep["ell_grain_err"], "⟨ℓ⟩ over clusters": sweep["ell_cluster_err"]})
-    body += section_fig4(sweep, scaling, fit)
+    # The caption's law is fitted on the runs of the table it sits under (not the rheology sweep).
+    sweep_fit = fit if rheology is sweep else fit_local(*(sweep[c].to_numpy() for c in ("I", "mu", "mu_err")))
+    body += section_fig4(sweep, scaling, sweep_fit)
     everything = sweep if rheology is sweep else pd.concat([rheology, sweep], ignore_index=True)
     alpha = alpha_from_points(finite_size_points(everything))
     body += section_alpha(alpha) + section_cluster_sizes(sweep, size_fits)

@@ -174,7 +174,10 @@ def force_balance_mu(y, profile: pd.DataFrame) -> np.ndarray:
     def line(column):
         values = profile[column].to_numpy(float)
         err = profile[f"{column}_err"].to_numpy(float) if f"{column}_err" in profile else np.ones_like(values)
-        ok = np.isfinite(values) & np.isfinite(err) & (err > 0)
+        weighted = np.isfinite(err) & (err > 0)
+        if not weighted.any():  # no error bars (an exact profile): every strip counts alike
+            err, weighted = np.ones_like(values), np.ones(values.size, bool)
+        ok = np.isfinite(values) & weighted
         slope, intercept = np.polyfit(y[ok], values[ok], 1, w=1 / err[ok])
         return slope * y + intercept
     return -line("sigma_xy") / line("sigma_yy")

@@ -104,8 +104,8 @@ def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
     shown = sweep[["I", "I_err", "mu", "mu_err", "phi", "phi_err", "ell_grain", "ell_grain_err", "ell_cluster",
                    "ell_cluster_err", "snapshots", "grains"]]
     return ["", "## μ(I), φ(I) and the cluster sizes (Fig. 4)", "", table(shown), "",
-            f"Local law fitted on these runs: μ0 = {fmt.estimate(fit.mu0, fit.mu0_err)}, "
-            f"b = {fmt.estimate(fit.b, fit.b_err)}.", "",
+            f"Local law fitted on the {len(sweep)} runs of this table ({', '.join(map(str, sorted(set(sweep['grains']))))} "
+            f"grains): μ0 = {fmt.estimate(fit.mu0, fit.mu0_err)}, b = {fmt.estimate(fit.b, fit.b_err)}.", "",
             f"⟨ℓ⟩ = k d/I^α over every run of this table: weighted by grains, α = {fit_text(scaling['grain'])}; "
             f"averaged over clusters, α = {fit_text(scaling['cluster'])}. These fits use every point, box-limited "
             "or not; the α of the verdicts uses only the points that pass the finite-size rule (below). Single "
