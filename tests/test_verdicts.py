@@ -224,3 +224,23 @@ def test_reproduce_refuses_a_dirty_tree_into_docs(tmp_path):
         check_clean(tmp_path / "docs" / "report", False, tmp_path)
     assert check_clean(tmp_path / "docs" / "report", True, tmp_path)["dirty"] is True
     assert check_clean(tmp_path / "elsewhere", False, tmp_path)["dirty"] is True  # outside docs/: allowed
+
+
+# ---- each strip scored by its own error bar --------------------------------------------------------
+
+def test_a_resolved_creeping_strip_is_scored_and_an_unsheared_one_is_not():
+    from lmpgran.continuum import cases, compare
+
+    y, mu, P = cases.psg(H=30.0)
+    profile = cases.synthetic_profile(y, mu, P, scatter=0.0)
+    creeping = int(np.argmin(profile["I"]))
+    I_err = 0.6 * profile["I"].median() * np.ones(len(profile))  # noisy strips set a high median
+    I_err[creeping] = 0.1 * profile["I"].iloc[creeping]  # slow, but resolved at 10σ
+    profile = profile.assign(I_err=I_err, strain=10.0)
+    # Twice the median error would drop it: it lies below that floor.
+    assert profile["I"].iloc[creeping] < 2 * np.median(I_err)
+    assert compare(profile).profile["scored"].iloc[creeping]
+    profile.loc[creeping, "strain"] = 4.0  # has not seen the paper's strain of 5
+    assert not compare(profile).profile["scored"].iloc[creeping]
+    profile.loc[creeping, ["strain", "I_err"]] = [10.0, profile["I"].iloc[creeping]]  # 1σ: not resolved
+    assert not compare(profile).profile["scored"].iloc[creeping]
