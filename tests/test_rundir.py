@@ -24,7 +24,7 @@ def test_each_file_name_is_spelled_in_rundir_alone():
     for name in NAMES:
         literal = re.compile(r"""["']""" + re.escape(name) + r"""["']""")
         holders = [p.relative_to(package).as_posix() for p in package.rglob("*.py") if literal.search(p.read_text())]
-        assert holders == ["rundir.py"], (name, holders)
+        assert holders == ["rundir/__init__.py"], (name, holders)
 
 
 def test_atomic_write_replaces_whole_or_not_at_all(tmp_path):

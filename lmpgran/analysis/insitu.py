@@ -8,8 +8,11 @@ radii are gathered from LAMMPS (every MPI rank takes part; rank 0 analyses), mad
 functions that :class:`VelocityGradient`, :class:`JammedClusters` and :class:`StripProfiles`
 run on a dump frame, so the two paths compute the same thing by the same code.
 
-Rows are kept in memory and written at each checkpoint (and at the end) as one Parquet part per
-table, ``in_situ/<table>.<step>.parquet`` (lmpgran.rundir), keyed by step:
+Rows are kept in memory and written at each checkpoint, before the checkpoint itself, (and at
+the end) as one Parquet part per table, ``in_situ/<table>.<step>.parquet`` (lmpgran.rundir),
+keyed by step, each with a sidecar ``<table>.<step>.json`` (its size, sha256 and rows, as for
+checkpoints); once every table's part of a flush is written, ``in_situ/committed.json`` moves
+on to its step. The tables are:
 
 - ``samples``: one row per sample: strain, F averaged over the grains, jammed fraction, ⟨|Δv|⟩,
   layer height, mean diameter;
@@ -18,7 +21,10 @@ table, ``in_situ/<table>.<step>.parquet`` (lmpgran.rundir), keyed by step:
 - ``grains``: the per-grain F, only for the samples the scene's ``analysis_grains`` keeps.
 
 A resumed run drops the rows after its checkpoint (:func:`truncate_insitu`), as the engine
-does for thermo rows and dump frames, so the series has no gap and no repeat.
+does for thermo rows and dump frames, so the series has no gap and no repeat: a kill anywhere in
+a flush leaves parts past the last checkpoint (the flush comes first), which the resume drops
+and writes again, and a damaged part is never read (its checkpoint is not trusted, so the
+resume starts before it and recomputes it).
 :func:`load_analysis` reads a run's tables back into the ``results`` an AnalysisBase class
 gives after ``.run()`` on the dump of the same steps.
 
@@ -39,7 +45,7 @@ from .kinematics import gradient_results, velocity_gradient
 from .neighbours import Frame, triangulate_frame
 from .strips import STRIP_QUANTITIES, profile_results, strip_frame
 from ..errors import InputError
-from ..rundir import INSITU_TABLES, RunDir, atomic
+from ..rundir import INSITU_TABLES, RunDir, atomic, records, sha256, write_json
 
 _COMPONENTS = (("F_xx", 0, 0), ("F_xy", 0, 1), ("F_yx", 1, 0), ("F_yy", 1, 1))
 
@@ -125,11 +131,15 @@ class InSitu:
         if not self.rank0:
             return
         started = time.perf_counter()
+        wrote = False
         for table, frames in self.pending.items():
             if frames:
                 rows = pd.DataFrame({c: np.concatenate([f[c] for f in frames]) for c in frames[0]})
                 write_part(self.rundir, table, step, rows)
                 frames.clear()
+                wrote = True
+        if wrote:
+            commit(self.rundir, step)
         self.seconds += time.perf_counter() - started
 
     def record(self) -> dict | None:
@@ -139,32 +149,61 @@ class InSitu:
 
 
 def write_part(rundir: RunDir, table: str, step: int, rows: pd.DataFrame) -> None:
+    """Write one part (atomically), then its sidecar: a part without one was never finished."""
     path = rundir.insitu_part(table, step)
     path.parent.mkdir(exist_ok=True)
     with atomic(path) as tmp:
         rows.to_parquet(tmp, index=False)
+    write_json(rundir.part_record(path), {"bytes": path.stat().st_size, "sha256": sha256(path),
+                                          "rows": len(rows), "step": int(step)})
+
+
+def commit(rundir: RunDir, step: int) -> None:
+    """Record that every table's rows up to ``step`` are written (the end of a flush)."""
+    rundir.insitu_dir.mkdir(exist_ok=True)
+    write_json(rundir.insitu_committed, {"step": int(step)})
+
+
+def _drop_part(rundir: RunDir, path) -> None:
+    path.unlink(missing_ok=True)
+    rundir.part_record(path).unlink(missing_ok=True)
 
 
 def truncate_insitu(rundir: RunDir, last_step: int) -> None:
     """Drop the in-situ rows after ``last_step`` (a checkpoint), so a resumed run adds each
     sample once. A part that holds later rows is rewritten under the checkpoint's step first,
-    then removed: a kill in between leaves two copies that the next truncation makes one."""
+    then removed: a kill in between leaves two copies that the next truncation makes one.
+    A part after the checkpoint that is torn or damaged is dropped whole (the resumed run
+    writes its samples again); a damaged one before it never gets here (see
+    :meth:`RunDir.insitu_fault`: that checkpoint is not trusted)."""
     for table in INSITU_TABLES:
         for step, path in rundir.insitu_parts(table):
             if step <= last_step:
                 continue
-            rows = pd.read_parquet(path)
-            kept = rows[rows["step"] <= last_step]
-            if len(kept):
-                write_part(rundir, table, last_step, kept.reset_index(drop=True))
-            path.unlink()
+            if rundir.part_fault(path) is None:
+                rows = pd.read_parquet(path)
+                kept = rows[rows["step"] <= last_step]
+                if len(kept):
+                    write_part(rundir, table, last_step, kept.reset_index(drop=True))
+            _drop_part(rundir, path)
+    if rundir.insitu_dir.is_dir():
+        committed = rundir.committed_step()
+        if committed is None or committed > last_step:
+            commit(rundir, last_step)
+    rundir.clean_temporaries()
 
 
-def read_table(rundir: RunDir, table: str) -> pd.DataFrame | None:
-    """One in-situ table of a run, every part in step order (None if it has none)."""
-    parts = rundir.insitu_parts(table)
+def read_table(rundir: RunDir, table: str, upto: int | None = None) -> pd.DataFrame | None:
+    """One in-situ table of a run, every part (up to step ``upto``) in step order (None if it
+    has none). A part is read only as the file its sidecar describes: a damaged one is a
+    one-line InputError naming it, never a pyarrow traceback."""
+    parts = [(step, path) for step, path in rundir.insitu_parts(table) if upto is None or step <= upto]
     if not parts:
         return None
+    for _, path in parts:
+        if (fault := rundir.part_fault(path)) is not None:
+            raise InputError(f"{path}: damaged in-situ part ({fault}); its samples are not read: "
+                             f"{records.repair('insitu_part', path)}")
     return pd.concat([pd.read_parquet(path) for _, path in parts], ignore_index=True)
 
 
@@ -187,36 +226,47 @@ class InSituAnalysis:
     strips: Results
 
 
+def _torn(rundir: RunDir):
+    raise InputError(f"{rundir.insitu_dir}: its tables do not hold the same samples (a part is "
+                     f"missing); resume the run to write them again")
+
+
 def load_analysis(workdir) -> InSituAnalysis:
     """The in-situ analysis of the run in ``workdir`` (finished or not: what has been written)."""
     rundir = RunDir(workdir)
-    samples = read_table(rundir, "samples")
+    # Only what every table holds: a flush that a kill cut between two tables is not read.
+    upto = rundir.committed_step()
+    samples = read_table(rundir, "samples", upto)
     if samples is None:
         raise InputError(f"workdir: {rundir.path} has no in-situ analysis (run a scene with analysis_strain)")
     steps = samples["step"].to_numpy()
     mean_F = np.stack([np.stack([samples["mean_F_xx"], samples["mean_F_xy"]], axis=-1),
                        np.stack([samples["mean_F_yx"], samples["mean_F_yy"]], axis=-1)], axis=-2)
 
-    grains = read_table(rundir, "grains")
+    grains = read_table(rundir, "grains", upto)
     if grains is None:
         grain_steps, ids, F = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 0, 2, 2))
     else:
         grain_steps = np.unique(grains["step"].to_numpy())
         ids = grains.loc[grains["step"] == grain_steps[0], "id"].to_numpy()
+        if len(grains) != len(grain_steps) * len(ids):
+            _torn(rundir)
         F = np.empty((len(grain_steps), len(ids), 2, 2))
         for name, a, b in _COMPONENTS:
             F[:, :, a, b] = grains[name].to_numpy().reshape(len(grain_steps), len(ids))
     gradient = Results(steps=steps, grain_steps=grain_steps, **{**gradient_results(F, ids), "mean_F": mean_F})
 
-    sizes = read_table(rundir, "clusters")
+    sizes = read_table(rundir, "clusters", upto)
     by_step = {} if sizes is None else {s: g["size"].to_numpy() for s, g in sizes.groupby("step")}
     per_frame_sizes = [by_step.get(s, np.zeros(0, dtype=np.int64)) for s in steps]
     clusters = Results(steps=steps, jammed_fraction=samples["jammed_fraction"].to_numpy(),
                        mean_relative_speed=samples["mean_relative_speed"].to_numpy(),
                        **cluster_results(per_frame_sizes, float(samples["diameter"].iloc[0])))
 
-    rows = read_table(rundir, "strips")
-    n_strips = int(rows["strip"].max()) + 1
+    rows = read_table(rundir, "strips", upto)
+    n_strips = 0 if rows is None else int(rows["strip"].max()) + 1
+    if rows is None or len(rows) != len(steps) * n_strips:
+        _torn(rundir)
     per_frame = {q: rows[q].to_numpy().reshape(len(steps), n_strips) for q in STRIP_QUANTITIES}
     strips = Results(steps=steps, **profile_results(per_frame, samples["height"].to_numpy()))
     return InSituAnalysis(samples=samples, gradient=gradient, clusters=clusters, strips=strips)

@@ -42,13 +42,15 @@ import hashlib
 import json
 import os
 import socket
+import stat
 import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..identity import scene_key
 from ..scenes import Scene, scene_from_dict
+from . import records
 
 SCENE_FILE = "scene.json"
 DECK_NAME = "deck.lmp"
@@ -82,6 +84,12 @@ EXECUTIONS_FILE = "executions.json"
 #: How an MPI worker's error reaches the process that launched it.
 OUTCOME_FILE = ".outcome.json"
 RUN_RECORD = "run.json"
+#: The records of a finished run being extended (run.json, scene.json, deck.lmp as they were):
+#: put back if the extension fails, removed once the new run.json is written.
+STAGED = ".{name}.previous"
+STAGED_FILES = (RUN_RECORD, SCENE_FILE, DECK_NAME)
+#: The in-situ step up to which every table's parts are written (analysis.insitu).
+INSITU_COMMITTED = "committed.json"
 #: A study job's runner state and log, and its analysis results.
 TASK_STATE = "task.json"
 TASK_LOG = "task.log"
@@ -105,17 +113,45 @@ def promote(written: str | Path, path: str | Path) -> None:
     _fsync(path.parent)
 
 
+#: How a temporary is named: a dot file with the writer's pid (so a resume can tell a dead
+#: writer's leftovers from a live one's).
+TEMPORARY = ".{name}.{pid}.tmp"
+
+#: How the repair of a failed write reads (the run's own files are restored by a resume).
+WRITE_REPAIR = "free space (or make it writable), then resume: what is missing is written again"
+
+
 @contextlib.contextmanager
 def atomic(path: str | Path):
     """Yield a temporary path beside ``path``; once the block has written it, :func:`promote`
-    it over ``path``, so that nobody ever sees a part of the new file."""
+    it over ``path``, so that nobody ever sees a part of the new file.
+
+    The temporary is created here, exclusively and without following a symlink: a file planted
+    under its name (a symlink to somewhere else) is removed, never written through. A write
+    that fails (a full disk, a short write) is an OSError naming ``path``, and the old file stays.
+    """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(TEMPORARY.format(name=path.name, pid=os.getpid()))
     try:
-        yield tmp
-        promote(tmp, path)
+        try:
+            tmp.unlink(missing_ok=True)
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644))
+            yield tmp
+            promote(tmp, path)
+        except OSError as exc:
+            raise write_error(exc, path) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def write_error(exc: OSError, path: str | Path) -> OSError:
+    """``exc`` as one line naming ``path`` and what to do (a full disk says so)."""
+    if getattr(exc, "lmpgran_path", None):
+        return exc  # already named by an inner write
+    what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else (exc.strerror or str(exc))
+    error = OSError(exc.errno, f"cannot write it: {what}; {WRITE_REPAIR}")
+    error.filename, error.lmpgran_path = str(path), True
+    return error
 
 
 def write_text(path: str | Path, text: str) -> None:
@@ -156,10 +192,19 @@ def exclusive(lock: str | Path, what: str, *, wait: bool = False):
     """
     lock = Path(lock)
     try:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        # Never through a symlink (the pid would be written into its target) nor into a FIFO.
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{what}: {lock} is a symlink; lmpgran writes only files of its own "
+                             f"there: remove it (rm {lock}) and try again") from None
         raise InputError(f"{what}: cannot lock {lock}: {exc.strerror}") from None
     try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_nlink != 1:
+            what_it_is = "not a regular file" if not stat.S_ISREG(info.st_mode) else "a hard link to another file"
+            raise InputError(f"{what}: {lock} is {what_it_is}; lmpgran writes only files of its own "
+                             f"there: remove it (rm {lock}) and try again")
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except OSError as exc:
@@ -259,9 +304,24 @@ class RunDir:
 
     @contextlib.contextmanager
     def lock(self, what: str = "workdir"):
-        """The one-writer lock of this directory (see :func:`exclusive`), created if need be."""
+        """The one-writer lock of this directory (see :func:`exclusive`), created if need be.
+        Once held, the temporaries a killed writer left are removed (:meth:`clean_temporaries`)."""
         with self.created(what), exclusive(self.lock_file, what):
+            self.clean_temporaries()
             yield
+
+    def clean_temporaries(self) -> list[Path]:
+        """Remove the temporaries (:data:`TEMPORARY`) of writers that are no longer alive, here
+        and in the in-situ directory; returns what was removed. A live writer's are kept (a
+        study runner writes task.json beside a running engine)."""
+        removed = []
+        for directory in (self.path, self.insitu_dir):
+            for path in directory.glob(".*.tmp") if directory.is_dir() else ():
+                pid = path.name[:-len(".tmp")].rpartition(".")[2]
+                if pid.isdigit() and not _alive(int(pid)):
+                    path.unlink(missing_ok=True)
+                    removed.append(path)
+        return removed
 
     @staticmethod
     def checkpoint_record(checkpoint: Path) -> Path:
@@ -269,25 +329,123 @@ class RunDir:
         return checkpoint.with_suffix(CHECKPOINT_RECORD)
 
     def write_checkpoint_record(self, checkpoint: Path, **identity) -> None:
-        """Record what ``checkpoint`` (complete and durable) is: its size and sha256, and
-        ``identity`` (its step, scene key, atoms)."""
-        write_json(self.checkpoint_record(checkpoint),
-                   {"bytes": checkpoint.stat().st_size, "sha256": sha256(checkpoint), **identity})
+        """Record what ``checkpoint`` (complete and durable) is: its size and sha256,
+        ``identity`` (its step, scene key, atoms), and the run's output files as they are at
+        its step (:meth:`files_record`), so that a resume from it can tell they are whole."""
+        record = {"bytes": checkpoint.stat().st_size, "sha256": sha256(checkpoint), **identity}
+        if "step" in identity:
+            record["files"] = self.files_record(int(identity["step"]))
+        write_json(self.checkpoint_record(checkpoint), record)
 
     def checkpoint_fault(self, checkpoint: Path, **identity) -> str | None:
-        """Why ``checkpoint`` must not be trusted (no record, wrong size or checksum, or
-        another ``identity`` than recorded), or None if it is the file its record describes."""
-        record = read_json(self.checkpoint_record(checkpoint))
-        if not isinstance(record, dict) or not {"bytes", "sha256"} <= record.keys():
-            return "no readable record of it"
-        size = checkpoint.stat().st_size
-        if size != record["bytes"]:
-            return f"{size} bytes, {record['bytes']} recorded"
+        """Why ``checkpoint`` must not be trusted (no record, wrong size or checksum, another
+        ``identity`` than recorded, a symlink, or output files that lost rows it covers), or
+        None if it is the file its record describes and the run's files are whole up to it."""
+        fault, record = _size_fault(checkpoint, self.checkpoint_record(checkpoint), "checkpoint")
+        if fault is not None:
+            return fault
         for name, value in identity.items():
             if record.get(name) != value:
                 return f"{name} {record.get(name)!r} recorded, {value!r} expected"
+        if (fault := self.files_fault(record.get("files"), record["step"])) is not None:
+            return fault
+        if (fault := self.insitu_fault(record["step"])) is not None:
+            return fault
         if sha256(checkpoint) != record["sha256"]:
             return "checksum differs from the recorded one"
+        return None
+
+    # The run's output files against what a checkpoint recorded of them.
+    def thermo_steps(self) -> list[int]:
+        """The steps of the whole rows of thermo.dat (a torn or unparsable line is no row)."""
+        steps = []
+        if not self.thermo.exists():
+            return steps
+        with self.thermo.open("rb") as fh:
+            for line in fh:
+                fields = line.split()
+                if not fields or fields[0].startswith(b"#") or not line.endswith(b"\n"):
+                    continue
+                try:
+                    values = [float(f) for f in fields]
+                except ValueError:
+                    continue
+                if values[0].is_integer() and all(v == v for v in values):
+                    steps.append(int(values[0]))
+        return steps
+
+    def files_record(self, step: int) -> dict:
+        """The output files as they are at ``step`` (between two chunks): sizes, and thermo's
+        rows up to it. Dumps are left out: a resume cuts the frame of its own step, which it
+        then writes again, so their size drops below the record while nothing is lost."""
+        files = {}
+        for path in (self.thermo, self.strips):
+            if path.exists():
+                files[path.name] = {"bytes": path.stat().st_size}
+        if THERMO_FILE in files:
+            upto = [s for s in self.thermo_steps() if s <= step]
+            files[THERMO_FILE].update(rows=len(upto), last_step=upto[-1] if upto else None)
+        return files
+
+    def files_fault(self, files: dict | None, step: int) -> str | None:
+        """Why the output files no longer hold what ``files`` (a checkpoint's record of them
+        at ``step``) says they held, or None: smaller than recorded, or thermo rows lost."""
+        for name, entry in (files or {}).items():
+            path = self.path / name
+            size = path.stat().st_size if path.exists() else 0
+            if size < entry["bytes"]:
+                return f"{name} holds {size} bytes, {entry['bytes']} when it was written (cut since)"
+        entry = (files or {}).get(THERMO_FILE)
+        if entry and entry.get("rows") is not None:
+            upto = [s for s in self.thermo_steps() if s <= step]
+            if len(set(upto)) != entry["rows"]:
+                return f"{THERMO_FILE} holds {len(set(upto))} rows up to step {step}, {entry['rows']} recorded"
+        return None
+
+    def missing_thermo_steps(self, step: int, every: int) -> list[int]:
+        """The thermo rows due by ``step`` (one per ``every`` steps) that thermo.dat lacks."""
+        present = set(self.thermo_steps())
+        return [s for s in range(every, step + 1, every) if s not in present]
+
+    def verify_outputs(self, step: int) -> None:
+        """A SimulationError if thermo.dat lacks a row due by ``step`` (one per the scene's
+        ``thermo_every``): LAMMPS does not report a failed write (a full disk), so the file is
+        read back before a checkpoint or the run's end may vouch for it."""
+        missing = self.missing_thermo_steps(step, self.scene().thermo_every)
+        if missing:
+            shown = ", ".join(map(str, missing[:3])) + (f" … {missing[-1]}" if len(missing) > 3 else "")
+            raise SimulationError(
+                f"{self.thermo}: {len(missing)} row(s) missing (step {shown}): a write failed (is the "
+                f"disk full?); {WRITE_REPAIR} (lmpgran run --resume {self.path})")
+
+    # In-situ parts, each with its sidecar (size, sha256, rows), as for checkpoints.
+    @staticmethod
+    def part_record(part: Path) -> Path:
+        return part.with_suffix(".json")
+
+    insitu_committed = property(lambda self: self.insitu_dir / INSITU_COMMITTED)
+
+    def part_fault(self, part: Path) -> str | None:
+        """Why an in-situ part must not be read (no sidecar, other size or checksum), or None."""
+        fault, record = _size_fault(part, self.part_record(part), "insitu_part")
+        if fault is not None:
+            return fault
+        if sha256(part) != record["sha256"]:
+            return "checksum differs from the recorded one"
+        return None
+
+    def committed_step(self) -> int | None:
+        """The in-situ step up to which every table's parts were written, or None."""
+        record = records.read(self.insitu_committed, "insitu_committed")
+        return None if record is None else record["step"]
+
+    def insitu_fault(self, step: int) -> str | None:
+        """Why the in-situ parts up to ``step`` are not whole (a damaged part), or None: a
+        checkpoint past a damaged part cannot be resumed from without losing its samples."""
+        for table in INSITU_TABLES:
+            for part_step, part in self.insitu_parts(table):
+                if part_step <= step and (fault := self.part_fault(part)) is not None:
+                    return f"in-situ part {part.name} is damaged ({fault})"
         return None
 
     def checkpoints(self) -> list[Path]:
@@ -298,19 +456,51 @@ class RunDir:
         """The LAMMPS logs of the run and its resumes, oldest first."""
         return sorted(self.path.glob("log*.lammps"), key=lambda p: p.stat().st_mtime)
 
-    # Records.
+    # Records: each read back through its schema (lmpgran.rundir.records).
     def is_complete(self) -> bool:
+        """run.json says the run is complete (its other fields are checked where read)."""
         record = read_json(self.record_file)
-        return bool(record) and record.get("status") == "complete"
+        return isinstance(record, dict) and record.get("status") == "complete"
 
     def holds_run(self) -> bool:
         return self.record_file.exists()
 
     def record(self) -> dict | None:
-        return read_json(self.record_file)
+        """run.json, checked; None if there is none (a RecordError if it is torn or mistyped)."""
+        return records.read(self.record_file, "run")
 
     def write_record(self, record: dict) -> None:
+        """Write run.json; then the finished record it replaces (:meth:`stage_record`) goes."""
         write_json(self.record_file, record)
+        for name in STAGED_FILES:
+            self.staged(name).unlink(missing_ok=True)
+
+    def staged(self, name: str) -> Path:
+        return self.path / STAGED.format(name=name)
+
+    def stage_record(self) -> None:
+        """Before a finished run is lengthened: keep its records (run.json, scene.json, deck.lmp)
+        beside the new ones, so that a failed extension can put them back (:meth:`restore_record`)
+        and nothing a failed command does removes a finished result. Copies first, then the
+        run.json goes (a kill in between leaves the finished run as it was)."""
+        if not self.record_file.exists():
+            return
+        for name in STAGED_FILES:
+            source = self.path / name
+            if source.exists():
+                with atomic(self.staged(name)) as tmp:
+                    tmp.write_bytes(source.read_bytes())
+        self.record_file.unlink()
+
+    def restore_record(self) -> bool:
+        """Put back the finished run an extension staged (:meth:`stage_record`), if it has not
+        written its own run.json; returns whether it did. Renames only: this works on a full disk."""
+        if self.record_file.exists() or not self.staged(RUN_RECORD).exists():
+            return False
+        for name in (SCENE_FILE, DECK_NAME, RUN_RECORD):  # run.json last: the run is then finished
+            if self.staged(name).exists():
+                promote(self.staged(name), self.path / name)
+        return True
 
     def scene_data(self) -> dict | None:
         """scene.json as written (the scene and its ``packing_key``), or None."""
@@ -337,7 +527,7 @@ class RunDir:
 
     def execution(self) -> dict | None:
         """What an execution that reached the last step recorded, or None."""
-        return read_json(self.execution_file)
+        return records.read(self.execution_file, "execution")
 
     def write_execution(self, record: dict) -> None:
         write_json(self.execution_file, record)
@@ -347,8 +537,8 @@ class RunDir:
 
     def executions(self) -> list[dict]:
         """The entries of every execution so far, oldest first (see :class:`ExecutionClock`)."""
-        data = read_json(self.executions_file)
-        return list(data.get("executions", [])) if data else []
+        data = records.read(self.executions_file, "executions")
+        return list(data["executions"]) if data else []
 
     def record_execution(self, entry: dict) -> None:
         """Add an execution's entry, or bring it up to date (the entry with its ``start``)."""
@@ -366,7 +556,8 @@ class RunDir:
         write_text(self.deck, deck_text)
 
     def task(self) -> dict | None:
-        return read_json(self.task_file)
+        """task.json, checked; None if there is none (a RecordError if it is torn or mistyped)."""
+        return records.read(self.task_file, "task")
 
     def write_task(self, state: dict) -> None:
         write_json(self.task_file, state)
@@ -376,6 +567,29 @@ class RunDir:
 
     def analysis_file(self, step: str) -> Path:
         return self.analysis_dir / f"{step}.json"
+
+
+def _size_fault(path: Path, sidecar: Path, kind: str) -> tuple[str | None, dict | None]:
+    """Why ``path`` is not the file its ``sidecar`` (a ``kind`` record) describes by its size
+    (a symlink, no or a bad record, another size), or None; and the record."""
+    if path.is_symlink() or sidecar.is_symlink():
+        return "a symlink (a run trusts only files of its own)", None
+    if (fault := records.fault(sidecar, kind)) is not None:
+        return f"its record: {fault}", None
+    record = read_json(sidecar)
+    size = path.stat().st_size
+    return (f"{size} bytes, {record['bytes']} recorded" if size != record["bytes"] else None), record
+
+
+def _alive(pid: int) -> bool:
+    # As simulate.processes.alive, which this layer may not import.
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def utc_now() -> str:

@@ -250,6 +250,7 @@ class _Checkpoints:
         target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
         if self.rank0:
             pending, path = self.workdir / self.pending(step), self.workdir / target
+            RunDir(self.workdir).verify_outputs(step)  # [rel] no checkpoint vouches for a lost row
             _check_room(pending)
             promote(pending, path)
             RunDir(self.workdir).write_checkpoint_record(path, step=step, scene_key=self.scene_key, atoms=atoms)
@@ -404,8 +405,8 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             if checkpoint:
                 if not periodic:  # noinit: between chunks the system is set up; leave it as it is
                     _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
+                insitu.flush(step)  # [rel] before the commit: no checkpoint past unwritten samples
                 checkpoints.commit(step, natoms)
-                insitu.flush(step)
                 last_checkpoint = time.perf_counter()
             if bar is not None:
                 bar.update(scene.progress_per_step * step - bar.n)
@@ -418,6 +419,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
     insitu.flush(step)
     checkpoints.clear_pending()
     if rank0:
+        RunDir(checkpoints.workdir).verify_outputs(step)  # [rel] a lost row fails the run
         clock.update(step, outcome="complete")
         RunDir(checkpoints.workdir).write_execution({
             "core_seconds": RunDir(checkpoints.workdir).core_seconds(),  # every execution's
@@ -512,8 +514,12 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
         refuse_existing_run(workdir)  # before the lock: a refused run writes nothing
     # One writer for the whole run: a second one is refused before it touches anything.
     with rundir.lock():
-        return _run_locked(scene, rundir, resume=resume, progress=progress, ranks=ranks, cache=cache,
-                           checkpoint_seconds=checkpoint_seconds)
+        try:
+            return _run_locked(scene, rundir, resume=resume, progress=progress, ranks=ranks, cache=cache,
+                               checkpoint_seconds=checkpoint_seconds)
+        except (InputError, SimulationError, OSError):  # [rel] a failed extension gives the finished run back
+            rundir.restore_record()
+            raise
 
 
 def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, ranks: int,
@@ -560,7 +566,7 @@ def reopen(workdir: str | Path, scene: Scene) -> None:
     if rundir.holds_run() and not rundir.checkpoints():
         raise InputError(f"workdir: {rundir.path} has no checkpoint to continue from; run it afresh")
     rundir.clear_execution()
-    rundir.record_file.unlink(missing_ok=True)
+    rundir.stage_record()  # [rel] kept beside the new one until it is written (restore_record)
     _set_length(rundir, scene)
 
 

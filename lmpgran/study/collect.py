@@ -6,8 +6,8 @@ from pathlib import Path
 from ..errors import InputError
 from ..rundir import atomic, read_json, write_json
 from .points import Job, Study
-from .rows import PROVENANCE_COLUMNS, analysis_results, job_row
-from .state import run_complete
+from .rows import PROVENANCE_COLUMNS, analysis_results, flatten, job_row
+from .state import record_fault, run_complete
 from .steps import step_function
 
 RESULTS_DIR = "results"
@@ -32,6 +32,9 @@ def analyze(study: Study) -> tuple[int, list[str], dict[str, str]]:
     """
     done, missing, failed = 0, [], {}
     for job in study.jobs:
+        if (fault := record_fault(job)) is not None:  # one job's torn record must not hide the others
+            failed[job.label] = fault
+            continue
         if not run_complete(job):
             missing.append(job.label)
             continue
@@ -57,6 +60,12 @@ def collect(study: Study, *, write: bool = True, figures: bool = True) -> dict[s
     rows = []
     for job in study.jobs:
         error = None
+        if (fault := record_fault(job, whole=True)) is not None:
+            # The row of a job whose run.json is torn: its scene, not done, and why.
+            rows.append({"label": job.label, "job": job.key, "kind": job.scene.kind, "done": False,
+                         **{f"scene.{k}": v for k, v in flatten(job.scene.to_dict()).items() if k != "kind"},
+                         "record_error": fault})
+            continue
         if run_complete(job):
             try:
                 analyze_job(job)
@@ -72,9 +81,10 @@ def collect(study: Study, *, write: bool = True, figures: bool = True) -> dict[s
         table = table.drop(columns=[c for c in empty if not (c.endswith("_n_eff") and f"{c[:-6]}_err" not in empty)])
         params = [c for c in table if c.startswith("scene.") and table[c].astype(str).nunique() > 1]
         results = [c for c in table if c not in params and not c.startswith("scene.")
-                   and c not in ("label", "job", "kind", "done", *PROVENANCE_COLUMNS)]
+                   and c not in ("label", "job", "kind", "done", "record_error", *PROVENANCE_COLUMNS)]
         provenance = [c for c in PROVENANCE_COLUMNS if c in table]
-        table = table[["label", *params, "done", *results, "job", *provenance]].rename(
+        errors = ["record_error"] if "record_error" in table else []
+        table = table[["label", *params, "done", *results, *errors, "job", *provenance]].rename(
             columns={c: c.removeprefix("scene.") for c in params})
         tables[kind] = table.sort_values([c.removeprefix("scene.") for c in params] or ["label"]) \
             .reset_index(drop=True)

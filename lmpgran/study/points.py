@@ -48,7 +48,7 @@ from ..provenance import __version__
 from ..display import html_table
 from ..errors import InputError
 from ..identity import scene_key
-from ..rundir import RunDir, read_json, write_json
+from ..rundir import RunDir, records, write_json
 from ..scenes import SCENES, read_toml, scene_from_dict
 from .rows import flatten, job_row
 
@@ -305,6 +305,9 @@ def load_study(path: str | Path, root: str | Path | None = None, overrides: dict
             job = Job(label=label, scene=scene, root=root, steps=tuple(steps))
             if job.key in seen:
                 raise InputError(f"{path}: jobs {seen[job.key]!r} and {label!r} are the same state point")
+            if label in seen.values():  # a label names one job: status, --override LABEL: and reports
+                raise InputError(f"{path} [[case]] {c + 1} label: {label!r} names two jobs; give each case "
+                                 "its own label")
             seen[job.key] = label
             jobs.append(job)
     if errors:
@@ -332,9 +335,16 @@ def write_manifest(study: Study, path: Path) -> Path:
 
 def load_manifest(path: str | Path) -> Study:
     path = Path(path)
-    data = read_json(path)
-    if not isinstance(data, dict) or not {"study", "root", "jobs"} <= data.keys():
-        raise InputError(f"manifest: cannot read {path}")
+    if path.is_dir():
+        raise InputError(f"manifest: {path} is a directory, not a study's jobs.json")
+    data = records.read(path, "manifest")  # every field checked: one line naming the one that is wrong
+    if data is None:
+        raise InputError(f"manifest: {path} does not exist")
+    labels = [j["label"] for j in data["jobs"]]
+    if len(set(labels)) != len(labels):
+        twice = next(label for label in labels if labels.count(label) > 1)
+        raise records.RecordError(f"{path}: jobs label: {twice!r} names two jobs; "
+                                  f"{records.repair('manifest', path)}")
     root = (path.parent / data["root"]).resolve()  # relative to the manifest (absolute before)
     jobs = [Job(label=j["label"], scene=scene_from_dict(j["scene"], where=f"{path} job {j['label']}"),
                 root=root, steps=tuple(j["steps"])) for j in data["jobs"]]

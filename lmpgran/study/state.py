@@ -13,7 +13,8 @@ import socket
 from dataclasses import dataclass
 
 from ..simulate.precision import lengthened
-from ..rundir import RUN_RECORD, recorded_scene
+from ..rundir import recorded_scene, records
+from ..errors import InputError
 from .points import Job, Study
 from ..simulate import processes as lifeline
 from ..rundir import read_json
@@ -23,11 +24,24 @@ from .schedulers import scheduler_alive
 def run_complete(job: Job) -> bool:
     """The job's run is finished and gives what the job asks (a shorter run of the same
     state point, or one short of its precision target, is extended when the job runs)."""
-    record = job.rundir.record()
+    # The fields read here, checked (a torn or mistyped run.json is a RecordError).
+    record = records.read(job.rundir.record_file, "run_status")
     if not (record and record.get("status") == "complete"):
         return False
     ran = record.get("scene")
-    return ran is None or lengthened(recorded_scene(ran, RUN_RECORD), job.scene, record) is None
+    return ran is None or lengthened(recorded_scene(ran, str(job.rundir.record_file)), job.scene, record) is None
+
+
+def record_fault(job: Job, *, whole: bool = False) -> str | None:
+    """Why the job's own records (run.json, task.json) cannot be read, in one line, or None.
+    With ``whole``, every field of run.json that collecting its row reads is checked too."""
+    try:
+        if run_complete(job) and whole:
+            job.rundir.record()
+        job.rundir.task()
+    except InputError as exc:  # a RecordError, or a scene in run.json that is no scene
+        return str(exc).splitlines()[0]
+    return None
 
 
 def analysis_complete(job: Job) -> bool:
@@ -46,14 +60,18 @@ def job_states(study: Study, queued: dict[str, str] | None = None) -> dict[str, 
     ``queued`` maps job keys to the batch jobs waiting to run them (see schedulers.queued_jobs).
     """
     queued = queued or {}
-    tasks = {job.key: job.rundir.task() for job in study.jobs}
+    # A job whose records are torn or mistyped is failed, with the line that says which and why.
+    broken = {job.key: fault for job in study.jobs if (fault := record_fault(job)) is not None}
+    tasks = {job.key: None if job.key in broken else job.rundir.task() for job in study.jobs}
     batch = {t["scheduler_job"] for t in tasks.values() if t and t.get("scheduler_job")}
     alive = scheduler_alive(batch)
     host = socket.gethostname()
     out = {}
     for job in study.jobs:
         task = tasks[job.key]
-        if run_complete(job):
+        if job.key in broken:
+            out[job.key] = JobState("failed", broken[job.key])
+        elif run_complete(job):
             out[job.key] = JobState("done", "" if analysis_complete(job) else "analysis pending")
         elif not task:
             checkpoint = bool(job.rundir.checkpoints())
