@@ -390,16 +390,16 @@ class RunDir:
     def files_fault(self, files: dict | None, step: int) -> str | None:
         """Why the output files no longer hold what ``files`` (a checkpoint's record of them
         at ``step``) says they held, or None: smaller than recorded, or thermo rows lost."""
-        for name, entry in (files or {}).items():
-            path = self.path / name
-            size = path.stat().st_size if path.exists() else 0
-            if size < entry["bytes"]:
-                return f"{name} holds {size} bytes, {entry['bytes']} when it was written (cut since)"
         entry = (files or {}).get(THERMO_FILE)
         if entry and entry.get("rows") is not None:
             upto = [s for s in self.thermo_steps() if s <= step]
             if len(set(upto)) != entry["rows"]:
                 return f"{THERMO_FILE} holds {len(set(upto))} rows up to step {step}, {entry['rows']} recorded"
+        for name, entry in (files or {}).items():
+            path = self.path / name
+            size = path.stat().st_size if path.exists() else 0
+            if size < entry["bytes"]:
+                return f"{name} holds {size} bytes, {entry['bytes']} when it was written (cut since)"
         return None
 
     def missing_thermo_steps(self, step: int, every: int) -> list[int]:

@@ -146,7 +146,7 @@ SCHEMAS: dict[str, dict] = {
     # .execute.json: an execution that reached its last step.
     "execution": {
         "wall_seconds": (_num, REQ), "steps_run": (_int, REQ), "atoms": (_int, REQ), "ranks": (_int, REQ),
-        "lammps_version": (_text, REQ), "resumed_from": (_opt_text, REQ), "core_seconds": (_opt_num, OPT),
+        "lammps_version": (_kinds(TEXT, INTEGER), REQ), "resumed_from": (_opt_text, REQ), "core_seconds": (_opt_num, OPT),
         "scene_key": (_text, OPT),
     },
     # checkpoint.[ab].json.
