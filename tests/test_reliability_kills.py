@@ -144,44 +144,36 @@ def _fill(directory: Path) -> Path:
     return filler
 
 
-def test_a_full_disk_under_the_thermo_output_fails_the_run_and_the_resume_restores_it(small_disk, monkeypatch):
-    """The disk fills for one chunk (between two checkpoints, no Python write in it): LAMMPS
-    loses the thermo rows without an error; the next checkpoint's read-back fails the run in
-    one line, and the resume from the last good checkpoint writes them again."""
+def test_a_full_disk_mid_run_fails_it_in_one_line_and_the_resume_restores_every_row(small_disk):
+    """The disk fills after the first checkpoint and stays full: LAMMPS's thermo rows stay in
+    its buffer or are lost, without an error from it; the run fails in one line at its next
+    write or read-back (never claiming completion), and, the space freed, the resume from the
+    last good checkpoint writes every row again."""
     workdir = small_disk / "run"
     engine.prepare_run_directory(SHORT, workdir)
-    monkeypatch.setattr(engine, "HEALTH_CHUNKS", 10 ** 6)  # no execution-record write mid-interval
-    monkeypatch.setattr(engine, "HEALTH_SECONDS", 1e9)
-    real, chunks, filler = engine._quick_check, [0], []
-    first_checkpoint = SHORT.checkpoint_every
+    real, filler = engine._quick_check, []
 
     def quick_check(lmp, scene, natoms):
         real(lmp, scene, natoms)
-        chunks[0] += 1
-        step = int(lmp.extract_global("ntimestep"))
-        if not filler and first_checkpoint < step < 2 * first_checkpoint - 3 * scene.output_every:
+        if not filler and int(lmp.extract_global("ntimestep")) > SHORT.checkpoint_every:
             filler.append(_fill(small_disk))
-        elif filler and filler[0].exists():
-            filler[0].unlink()  # the space is back for the next chunk
 
-    monkeypatch.setattr(engine, "_quick_check", quick_check)
+    engine._quick_check = quick_check
     try:
-        run(SHORT, workdir, resume=True, progress=False)
-        failed = None
-    except (SimulationError, OSError) as exc:
-        failed = exc
-    monkeypatch.setattr(engine, "_quick_check", real)
-    assert filler, "the disk was never filled"
-    thermo_steps = list(read_thermo(workdir / "thermo.dat")["step"])
-    expected = list(range(SHORT.thermo_every, SHORT.steps + 1, SHORT.thermo_every))
-    if failed is None:  # the C library kept the rows and wrote them once the space came back
-        assert thermo_steps == expected
-        return
+        with pytest.raises((SimulationError, OSError)) as caught:
+            run(SHORT, workdir, resume=True, progress=False)
+    finally:
+        engine._quick_check = real
+    failed = caught.value
     message = str(failed) if isinstance(failed, SimulationError) else f"{failed.filename}: {failed.strerror}"
-    assert len(message.splitlines()) == 1 and ("thermo.dat" in message or "disk is full" in message)
+    print(f"full disk: {message}")
+    assert len(message.splitlines()) == 1 and ("thermo.dat" in message or "the disk is full" in message)
+    assert "resume" in message
     assert not (workdir / "run.json").exists()  # never claimed complete
+    filler[0].unlink()
     result = run(SHORT, workdir, resume=True, progress=False)
-    assert list(result.thermo["step"]) == expected
+    assert list(result.thermo["step"]) == list(range(SHORT.thermo_every, SHORT.steps + 1, SHORT.thermo_every))
+    assert not list(workdir.rglob("*.tmp"))
 
 
 # ---- extensions that fail keep the finished run ------------------------------------------
@@ -209,7 +201,7 @@ def test_a_failed_extend_on_a_full_disk_keeps_run_json(finished, tmp_path, monke
 
     def full_after_staging(written, path):
         calls[0] += 1
-        if Path(path).name == "scene.json":  # the new length: the disk is full
+        if Path(path).name == "scene.json" and str(written).endswith(".tmp"):  # the new length: full
             raise OSError(errno.ENOSPC, "No space left on device")
         real(written, path)
 
