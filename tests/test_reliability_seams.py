@@ -117,6 +117,12 @@ COMMAND_CASES = [
                                                     '[[case]]\nlabel = "a"\ninertial_number = 0.1\n'
                                                     '[[case]]\nlabel = "a"\ninertial_number = 0.05\n')},
      ["study", "estimate", "in/st.toml"], "label: 'a' names two jobs"),
+    # an override every job refuses is said once, not once per job (issue 25 item 8)
+    ("override-unknown-sub-key-once", {"st.toml": STUDY},
+     ["study", "estimate", "in/st.toml", "--override", "material.colour=1"],
+     "every job (2) is invalid (with --override material.colour)"),
+    ("override-bad-value-once", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--override", "strain=-1"],
+     "every job (2) is invalid (with --override strain), nothing was run or submitted: strain: must be > 0"),
 ]
 
 

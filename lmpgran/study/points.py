@@ -285,7 +285,7 @@ def load_study(path: str | Path, root: str | Path | None = None, overrides: dict
         raise InputError(f"{path} [[case]]: expected an array of tables")
 
     root = Path(root) if root is not None else Path("studies") / name
-    jobs, errors, seen, used = [], [], {}, set()
+    jobs, errors, seen, used, common = [], [], {}, set(), set()
     for c, case in enumerate(cases):
         case = dict(case)
         case_label = case.pop("label", None)
@@ -301,6 +301,8 @@ def load_study(path: str | Path, root: str | Path | None = None, overrides: dict
                                overrides=_overrides_for(overrides, case_label), used=used)
             except InputError as exc:
                 errors.append(f"  job {len(jobs) + len(errors)} ({label}): {exc}")
+                # The same fault in every job (a bad --override or [scene] key) is said once.
+                common.add(str(exc).replace(f" ({_label(point)})", ""))
                 continue
             job = Job(label=label, scene=scene, root=root, steps=tuple(steps))
             if job.key in seen:
@@ -310,6 +312,10 @@ def load_study(path: str | Path, root: str | Path | None = None, overrides: dict
                                  "its own label")
             seen[job.key] = label
             jobs.append(job)
+    if errors and not jobs and len(common) == 1:
+        given = f" (with --override {', '.join(sorted(overrides))})" if overrides else ""
+        raise InputError(f"{path}: every job ({len(errors)}) is invalid{given}, nothing was run or "
+                         f"submitted: {common.pop()}")
     if errors:
         raise InputError(f"{path}: {len(errors)} invalid job(s), nothing was run or submitted:\n"
                          + "\n".join(errors))
