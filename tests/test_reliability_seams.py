@@ -355,6 +355,19 @@ def test_a_run_into_a_directory_with_a_symlinked_lock_is_one_line(tmp_path, monk
     assert target.read_text() == "precious\n"
 
 
+@pytest.mark.parametrize("name", ["thermo.dat", "dump.lammpstrj", "log.lammps", "checkpoint.b.restart", "in_situ"])
+def test_a_symlinked_output_file_is_refused_before_anything_is_written(tmp_path, name):
+    target = tmp_path / "victim"
+    target.write_text("precious\n")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / name).symlink_to(target)
+    with pytest.raises(InputError, match=f"{name} is a symlink") as caught:
+        with RunDir(run).lock():
+            pass
+    assert len(str(caught.value).splitlines()) == 1 and target.read_text() == "precious\n"
+
+
 def test_a_planted_temporary_is_replaced_not_written_through(tmp_path):
     target = tmp_path / "victim.txt"
     target.write_text("precious\n")

@@ -307,8 +307,21 @@ class RunDir:
         """The one-writer lock of this directory (see :func:`exclusive`), created if need be.
         Once held, the temporaries a killed writer left are removed (:meth:`clean_temporaries`)."""
         with self.created(what), exclusive(self.lock_file, what):
+            self.refuse_symlinks(what)
             self.clean_temporaries()
             yield
+
+    #: The files a run writes in place (LAMMPS opens them by name, following a symlink).
+    WRITTEN = (DECK_NAME, RESUME_DECK, THERMO_FILE, STRIPS_FILE, DUMP_FILE, CONTACT_DUMP, LOG_FILE, RESUME_LOG,
+               TASK_LOG, INSITU_DIR, *CHECKPOINTS)
+
+    def refuse_symlinks(self, what: str = "workdir") -> None:
+        """An InputError if a file the run writes in place is a symlink: the run would write
+        (or a resume cut) the file it points to, outside the run directory."""
+        for name in self.WRITTEN:
+            if (self.path / name).is_symlink():
+                raise InputError(f"{what}: {self.path / name} is a symlink; a run writes only files of "
+                                 f"its own: replace it by the file itself (or remove it) and try again")
 
     def clean_temporaries(self) -> list[Path]:
         """Remove the temporaries (:data:`TEMPORARY`) of writers that are no longer alive, here
