@@ -487,3 +487,19 @@ def test_a_flush_cut_between_two_tables_is_not_read(tmp_path):
     from lmpgran.analysis.insitu import read_table
 
     assert list(read_table(rundir, "samples", rundir.committed_step())["step"])[-1] == 600
+
+
+def test_parts_of_an_older_lmpgran_without_sidecars_are_still_read(tmp_path):
+    from lmpgran.analysis.insitu import read_table
+
+    rundir = RunDir(tmp_path)
+    rundir.insitu_dir.mkdir()
+    pd.DataFrame({"step": [100, 200]}).to_parquet(rundir.insitu_part("samples", 200), index=False)
+    assert list(read_table(rundir, "samples")["step"]) == [100, 200] and rundir.insitu_fault(200) is None
+    # A resume by this lmpgran adopts them: they keep being read beside its own parts.
+    from lmpgran.analysis.insitu import commit, truncate_insitu, write_part
+
+    truncate_insitu(rundir, 200)
+    write_part(rundir, "samples", 300, pd.DataFrame({"step": [300]}))
+    commit(rundir, 300)
+    assert list(read_table(rundir, "samples")["step"]) == [100, 200, 300]

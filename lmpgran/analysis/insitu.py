@@ -154,8 +154,12 @@ def write_part(rundir: RunDir, table: str, step: int, rows: pd.DataFrame) -> Non
     path.parent.mkdir(exist_ok=True)
     with atomic(path) as tmp:
         rows.to_parquet(tmp, index=False)
+    _write_sidecar(rundir, path, len(rows), step)
+
+
+def _write_sidecar(rundir: RunDir, path, rows: int, step: int) -> None:
     write_json(rundir.part_record(path), {"bytes": path.stat().st_size, "sha256": sha256(path),
-                                          "rows": len(rows), "step": int(step)})
+                                          "rows": int(rows), "step": int(step)})
 
 
 def commit(rundir: RunDir, step: int) -> None:
@@ -169,6 +173,14 @@ def _drop_part(rundir: RunDir, path) -> None:
     rundir.part_record(path).unlink(missing_ok=True)
 
 
+def _adopt(rundir: RunDir) -> None:
+    """Give the parts of an older lmpgran (written before sidecars) their sidecars, so that a
+    resume by this one reads them on with its own."""
+    for table in INSITU_TABLES:
+        for step, path in rundir.insitu_parts(table):
+            _write_sidecar(rundir, path, len(pd.read_parquet(path)), step)
+
+
 def truncate_insitu(rundir: RunDir, last_step: int) -> None:
     """Drop the in-situ rows after ``last_step`` (a checkpoint), so a resumed run adds each
     sample once. A part that holds later rows is rewritten under the checkpoint's step first,
@@ -176,6 +188,8 @@ def truncate_insitu(rundir: RunDir, last_step: int) -> None:
     A part after the checkpoint that is torn or damaged is dropped whole (the resumed run
     writes its samples again); a damaged one before it never gets here (see
     :meth:`RunDir.insitu_fault`: that checkpoint is not trusted)."""
+    if rundir.insitu_dir.is_dir() and rundir.insitu_unrecorded():
+        _adopt(rundir)
     for table in INSITU_TABLES:
         for step, path in rundir.insitu_parts(table):
             if step <= last_step:

@@ -439,13 +439,21 @@ class RunDir:
     insitu_committed = property(lambda self: self.insitu_dir / INSITU_COMMITTED)
 
     def part_fault(self, part: Path) -> str | None:
-        """Why an in-situ part must not be read (no sidecar, other size or checksum), or None."""
+        """Why an in-situ part must not be read (no sidecar, other size or checksum), or None.
+        The parts of a run made before sidecars existed (no sidecar and no commit record in
+        the directory at all) are read as they are, as they were then."""
+        if not self.part_record(part).exists() and self.insitu_unrecorded():
+            return None
         fault, record = _size_fault(part, self.part_record(part), "insitu_part")
         if fault is not None:
             return fault
         if sha256(part) != record["sha256"]:
             return "checksum differs from the recorded one"
         return None
+
+    def insitu_unrecorded(self) -> bool:
+        """The in-situ directory of an older lmpgran: parts without any sidecar or commit."""
+        return not self.insitu_committed.exists() and not any(self.insitu_dir.glob("*.json"))
 
     def committed_step(self) -> int | None:
         """The in-situ step up to which every table's parts were written, or None."""
