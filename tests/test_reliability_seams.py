@@ -503,3 +503,18 @@ def test_parts_of_an_older_lmpgran_without_sidecars_are_still_read(tmp_path):
     write_part(rundir, "samples", 300, pd.DataFrame({"step": [300]}))
     commit(rundir, 300)
     assert list(read_table(rundir, "samples")["step"]) == [100, 200, 300]
+
+
+def test_a_checkpoint_of_an_older_lmpgran_is_checked_against_the_thermo_schedule(tmp_path):
+    from lmpgran.rundir import sha256
+
+    rundir = _unfinished(tmp_path)
+    checkpoint = rundir.path / "checkpoint.a.restart"
+    every = SCENE.thermo_every
+    rundir.checkpoint_record(checkpoint).write_text(json.dumps(  # no "files": written before they were
+        {"bytes": checkpoint.stat().st_size, "sha256": sha256(checkpoint), "step": 5 * every,
+         "scene_key": scene_key(SCENE), "atoms": 200}))
+    rundir.thermo.write_text("".join(f"{s} 0.1 1 1 -0.3 0.3 0.8\n" for s in range(every, 6 * every, every)))
+    assert rundir.checkpoint_fault(checkpoint) is None
+    rundir.thermo.write_text("".join(f"{s} 0.1 1 1 -0.3 0.3 0.8\n" for s in range(every, 3 * every, every)))
+    assert f"thermo.dat lacks 3 row(s) due by step {5 * every} (step {3 * every} …)" == rundir.checkpoint_fault(checkpoint)

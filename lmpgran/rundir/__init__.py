@@ -413,6 +413,11 @@ class RunDir:
             size = path.stat().st_size if path.exists() else 0
             if size < entry["bytes"]:
                 return f"{name} holds {size} bytes, {entry['bytes']} when it was written (cut since)"
+        # And against the schedule (a checkpoint of an older lmpgran records no files).
+        if files is None and self.thermo.exists():
+            missing = self.missing_thermo_steps(step, self.scene().thermo_every)
+            if missing:
+                return f"{THERMO_FILE} lacks {len(missing)} row(s) due by step {step} (step {missing[0]} …)"
         return None
 
     def missing_thermo_steps(self, step: int, every: int) -> list[int]:
