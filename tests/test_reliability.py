@@ -21,7 +21,7 @@ from lmpgran.simulate.engine import (
     resume,
     run,
 )
-from lmpgran.rundir import CHECKPOINTS, EXECUTION_RECORD
+from lmpgran.rundir import CHECKPOINTS, EXECUTION_RECORD, RunDir
 from lmpgran.errors import STOPPED_STATUS, InputError, LammpsError, SimulationError
 from lmpgran.rundir.dumps import load, unwrapped_positions
 from lmpgran.scenes import Material, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
@@ -166,7 +166,8 @@ def test_sigkill_mid_run_resumes_to_the_results_of_an_uninterrupted_run(tmp_path
     proc = cli("run", "plane-shear", "--grains", "400", "--I", "0.1", "--strain", "3", "--transient", "1",
                "--dump-strain", "0.1", "--checkpoint-strain", "0.5", "--seed", "5", "--out", str(workdir),
                "--no-progress")
-    wait_for(lambda: (workdir / CHECKPOINTS[0]).exists())
+    # The checkpoint and its record (written just after it: until then it is not trusted).
+    wait_for(lambda: RunDir.checkpoint_record(workdir / CHECKPOINTS[0]).exists())
     # Mid-chunk: a frame past the checkpoint is on disk (a fixed 0.2 s sleep raced the load).
     wait_for(lambda: max(dump_steps(workdir / "dump.lammpstrj")) > latest_checkpoint(workdir)[1])
     proc.kill()
