@@ -518,3 +518,11 @@ def test_a_checkpoint_of_an_older_lmpgran_is_checked_against_the_thermo_schedule
     assert rundir.checkpoint_fault(checkpoint) is None
     rundir.thermo.write_text("".join(f"{s} 0.1 1 1 -0.3 0.3 0.8\n" for s in range(every, 3 * every, every)))
     assert f"thermo.dat lacks 3 row(s) due by step {5 * every} (step {3 * every} …)" == rundir.checkpoint_fault(checkpoint)
+
+
+def test_the_catalogue_holds_every_class_of_issue_25():
+    ids = [c[0] for c in (*COMMAND_CASES, *JOB_CASES, *API_CASES)]
+    assert len(ids) == len(set(ids)) and len(ids) >= 35
+    kinds = " ".join(ids)
+    for word in ("run-", "manifest-", "task-", "executions-", "study-label", "override-", "job-run"):
+        assert word in kinds, word
