@@ -173,6 +173,7 @@ class Checkpoints:
         target = CHECKPOINTS[1] if self.latest == CHECKPOINTS[0] else CHECKPOINTS[0]
         if self.rank0:
             pending, path = self.workdir / self.pending(step), self.workdir / target
+            self.rundir.verify_outputs(step)  # no checkpoint vouches for a lost thermo row
             check_room(pending)
             promote(pending, path)
             self.rundir.write_checkpoint_record(path, step=step, scene_key=self.scene_key, atoms=atoms)

@@ -35,7 +35,7 @@ from .launch import InProcess
 from .loop import CHECKPOINT_SECONDS, check_seconds, set_length
 from .precision import lengthened
 from .results import RunResult, finish, result_of
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..identity import scene_key
 from ..rundir import RunDir
 from ..scenes import Scene
@@ -145,8 +145,12 @@ def run(scene: Scene, workdir: str | Path | RunDir, *, resume: bool = False, pro
         refuse_existing_run(rundir)  # before the lock: a refused run writes nothing
     # One writer for the whole run: a second one is refused before it touches anything.
     with rundir.lock():
-        return _run_locked(scene, rundir, resume=resume, progress=progress, cache=cache,
-                           checkpoint_seconds=checkpoint_seconds, launch=launch)
+        try:
+            return _run_locked(scene, rundir, resume=resume, progress=progress, cache=cache,
+                               checkpoint_seconds=checkpoint_seconds, launch=launch)
+        except (InputError, SimulationError, OSError):
+            rundir.restore_record()  # a failed extension gives the finished run back
+            raise
 
 
 def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, cache: Path | None,
@@ -184,7 +188,7 @@ def reopen(workdir: str | Path | RunDir, scene: Scene) -> None:
     if rundir.holds_run() and not rundir.checkpoints():
         raise InputError(f"workdir: {rundir.path} has no checkpoint to continue from; run it afresh")
     rundir.clear_execution()
-    rundir.record_file.unlink(missing_ok=True)
+    rundir.stage_record()  # kept beside the new record until that is written (restore_record)
     set_length(rundir, scene)
 
 

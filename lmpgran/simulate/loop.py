@@ -225,8 +225,8 @@ class _Chunks:
                 if checkpoint:
                     if not periodic:  # noinit: between chunks the system is set up; leave it as it is
                         _command(lmp, f"write_restart {checkpoints.pending(step)} noinit", "checkpoint")
+                    insitu.flush(step)  # before the commit: no checkpoint past unwritten samples
                     checkpoints.commit(step, self.natoms)
-                    insitu.flush(step)
                     last_checkpoint = time.perf_counter()
                 if bar is not None:
                     bar.update(scene.progress_per_step * step - bar.n)
@@ -242,6 +242,7 @@ class _Chunks:
         checkpoints.clear_pending()
         if self.rank0:
             rundir = checkpoints.rundir
+            rundir.verify_outputs(step)  # a row LAMMPS lost on a full disk fails the run
             self.clock.update(step, outcome="complete")
             rundir.write_execution({
                 "core_seconds": rundir.core_seconds(),  # every execution's
