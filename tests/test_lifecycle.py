@@ -68,7 +68,8 @@ def test_the_decision_table_of_a_run_directory(tmp_path):
     assert lifecycle.plan(rundir, scene, resume=True)[0] == lifecycle.CONTINUE
     with pytest.raises(InputError, match="holds a different scene"):
         lifecycle.plan(rundir, PlaneShear(grains=300, strain=1.0, transient_strain=0.2), resume=True)
-    rundir.write_execution({"scene_key": "someone else's"})
+    rundir.write_execution({"scene_key": "someone else's", "wall_seconds": 1.0, "steps_run": 10, "atoms": 200,
+                            "ranks": 1, "lammps_version": "22 Jul 2025", "resumed_from": None})
     with pytest.raises(InputError, match="recorded for another scene"):
         lifecycle.plan(rundir, scene, resume=True)
     (rundir.path / CHECKPOINTS[0]).write_bytes(b"x")
