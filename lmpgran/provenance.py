@@ -4,15 +4,17 @@
 ``lmpgran info --json`` prints). It imports nothing of lmpgran but :mod:`.lammps_env`, so any
 stage of the pipeline can record it.
 
-The git state is read only when lmpgran runs from a checkout (this file at
-``<repository>/lmpgran/provenance.py``); an installed copy reports ``commit`` and ``dirty`` as
-None. ``dirty`` follows ``git describe --dirty``: tracked files changed (staged or not) count,
-untracked files do not.
+The git state is read from the checkout when lmpgran runs from one (this file at
+``<repository>/lmpgran/provenance.py``). An installed copy (``pip install .``, a wheel) reports
+the commit it was built from: setuptools-scm writes it to ``lmpgran/_version.py`` at build time
+and puts it in the version (``0.1.1.dev3+g1a2b3c4``). ``dirty`` follows ``git describe --dirty``:
+tracked files changed (staged or not) count, untracked files do not.
 """
 from __future__ import annotations
 
 import os
 import platform
+import re
 import socket
 import subprocess
 from datetime import datetime, timezone
@@ -68,6 +70,39 @@ def git_state(directory: Path) -> dict:
     return {"commit": commit, "dirty": None if changes is None else bool(changes)}
 
 
+_LOCAL = re.compile(r"\+g(?P<commit>[0-9a-f]{7,40})(?:\.d(?P<date>\d{8}))?$")
+
+
+def commit_from_version(version: str | None) -> dict:
+    """``{"commit", "dirty"}`` read from a setuptools-scm version.
+
+    ``0.1.1.dev3+g1a2b3c4`` gives commit ``1a2b3c4``, clean; a ``.dYYYYMMDD`` suffix marks a
+    build from a dirty tree. A release version (no ``+g`` part) gives None for both.
+    """
+    found = _LOCAL.search(version or "")
+    if found is None:
+        return {"commit": None, "dirty": None}
+    return {"commit": found["commit"], "dirty": found["date"] is not None}
+
+
+def _built_state() -> dict:
+    """The commit an installed copy was built from: ``_version.py``, else its version string."""
+    try:
+        from . import _version  # noqa: PLC0415  (written at build time; absent in a bare tree)
+    except ImportError:
+        return commit_from_version(__version__)
+    node = getattr(_version, "commit", None) or ""
+    if not node:
+        return commit_from_version(_version.version)
+    return {"commit": node.removeprefix("g"), "dirty": getattr(_version, "dirty", None)}
+
+
+def code_state() -> dict:
+    """``{"commit", "dirty"}`` of the running lmpgran: the checkout's, else the build's."""
+    state = git_state(_PACKAGE_DIR.parent)
+    return state if state["commit"] is not None else _built_state()
+
+
 def environment() -> dict:
     """The environment part of a provenance record, as plain JSON types.
 
@@ -77,7 +112,7 @@ def environment() -> dict:
     """
     found = lammps_info()
     return {
-        "lmpgran": {"version": _version("lmpgran"), **git_state(_PACKAGE_DIR.parent)},
+        "lmpgran": {"version": _version("lmpgran"), **code_state()},
         "lammps": {"version": found.pop("lammps_version"), **found},
         "python": platform.python_version(),
         "libraries": {name: _version(name) for name in LIBRARIES},
