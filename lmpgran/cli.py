@@ -20,8 +20,24 @@ from .errors import STOPPED_STATUS, InputError, RunStopped, SimulationError
 COMMAND_MODULES = ["info", "simulate", "presets", "analyze", "models", "study", "reproduce"]
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Each option's help ends with its default, unless the help already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if ("default" in text or not action.option_strings or default in (None, False, argparse.SUPPRESS)
+                or isinstance(action, argparse._StoreTrueAction)):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage dump), like every other lmpgran error."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"lmpgran: error: {message} (see '{self.prog} --help')\n")
@@ -45,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings reach a command-line user as one line each, like its errors."""
+    """Every warning reaches a command-line user as one line on stderr, like its errors."""
     print(f"lmpgran: warning: {message}", file=sys.stderr if file is None else file)
 
 

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import LmpgranWarning
+
 # pymbar logs a banner about JAX on import; it is not an error here.
 logging.getLogger("pymbar").setLevel(logging.ERROR)
 with warnings.catch_warnings():
@@ -32,7 +34,7 @@ with warnings.catch_warnings():
 MIN_INDEPENDENT = 20
 
 
-class FewSamplesWarning(UserWarning):
+class FewSamplesWarning(LmpgranWarning):
     """An error bar rests on fewer than :data:`MIN_INDEPENDENT` independent samples."""
 
 
@@ -107,7 +109,7 @@ def estimate(series, *, warn: bool = True, name: str = "series") -> Estimate:
     n_eff = n / g
     error = float(values.std(ddof=1) * math.sqrt(g / n))
     if warn and n_eff < MIN_INDEPENDENT:
-        warnings.warn(f"{name}: the error bar rests on {n_eff:.1f} independent samples "
+        warnings.warn(f"{name}: the error bar rests on n_eff = {n_eff:.1f} independent samples "
                       f"(fewer than {MIN_INDEPENDENT}); run longer for a reliable ±",
                       FewSamplesWarning, stacklevel=2)
     return Estimate(float(values.mean()), error, g, n_eff)
@@ -117,7 +119,7 @@ def estimate_all(series: dict, *, warn: bool = True) -> dict[str, Estimate]:
     """:func:`estimate` of each named series, with one warning naming every error bar that rests
     on fewer than MIN_INDEPENDENT independent samples (not one warning per quantity)."""
     out = {name: estimate(values, warn=False) for name, values in series.items()}
-    few = [f"{name} {e.n_eff:.1f}" for name, e in out.items() if e.n_eff < MIN_INDEPENDENT]
+    few = [f"{name} n_eff = {e.n_eff:.1f}" for name, e in out.items() if e.n_eff < MIN_INDEPENDENT]
     if warn and few:
         warnings.warn(f"error bars resting on fewer than {MIN_INDEPENDENT} independent samples "
                       f"({', '.join(few)}); run longer for reliable ±", FewSamplesWarning, stacklevel=2)

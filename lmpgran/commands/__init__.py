@@ -57,7 +57,7 @@ def positive_integer(text: str) -> int:
     return value
 
 
-def add_ranks(parser, help: str = "MPI ranks per run (runs under mpirun)", **kwargs) -> None:
+def add_ranks(parser, help: str = "MPI ranks per run, under mpirun", **kwargs) -> None:
     """``--ranks`` (MPI ranks), with ``--np`` as its deprecated alias."""
     add_option(parser, "--ranks", old="--np", metavar="R", help=help, **{"default": "1", **kwargs})
 

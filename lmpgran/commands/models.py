@@ -15,13 +15,14 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="models_command", metavar="ACTION", required=True)
 
     s = sub.add_parser("solve", help="solve the models on a PSG or Poiseuille stress profile")
-    s.add_argument("--case", choices=("psg", "poiseuille"), default="poiseuille")
+    s.add_argument("--case", choices=("psg", "poiseuille"), default="poiseuille",
+                   help="psg: plane shear with gravity; poiseuille: pressure-driven flow")
     s.add_argument("--H", type=positive_number, help="layer thickness in d (default: 60 PSG, 80 PF)")
     s.add_argument("--g", type=positive_number, help="gravity g sqrt(rho/P_w)/d (default: 0.0095 PSG, "
                                            "0.01 PF)")
     s.add_argument("--mu-top", type=float, default=0.36, help="PSG: mu at the moving wall")
-    s.add_argument("--mu0", type=float, default=0.26)
-    s.add_argument("--b", type=float, default=1.1)
+    s.add_argument("--mu0", type=float, default=0.26, help="mu(I) law: mu at I -> 0")
+    s.add_argument("--b", type=float, default=1.1, help="mu(I) law: slope, mu = mu0 + b I")
     s.add_argument("--n", type=int, help="internal grid nodes (default: max(points, 1001))")
     s.add_argument("--csv", help="write y and each model's I and length to this CSV file")
     s.set_defaults(func=_solve)
@@ -29,9 +30,10 @@ def register(subparsers) -> None:
     c = sub.add_parser("compare", help="score the models on a measured profile (CSV)")
     c.add_argument("profile", help="CSV with columns y, mu, P, I (a strip profile)")
     c.add_argument("--walls", type=float, nargs="*", help="wall positions (default: ends)")
-    c.add_argument("--noise-floor", type=float, default=1e-5)
-    c.add_argument("--mu0", type=float, default=0.26)
-    c.add_argument("--b", type=float, default=1.1)
+    c.add_argument("--noise-floor", type=float, default=1e-5,
+                   help="strips with I below this are not scored (the noise floor in I)")
+    c.add_argument("--mu0", type=float, default=0.26, help="mu(I) law: mu at I -> 0")
+    c.add_argument("--b", type=float, default=1.1, help="mu(I) law: slope, mu = mu0 + b I")
     c.add_argument("--plot", help="write panels (c)-(e) of Figs. 6/7 to this PNG")
     c.set_defaults(func=_compare)
 

@@ -24,14 +24,14 @@ def register(subparsers) -> None:
     r.add_argument("--out", type=output_path, required=True, help="output directory (runs, figures, report.md)")
     add_workers(r, default="2", help="local runs at once (quick)")
     r.add_argument("--no-accuracy", action="store_true", help="leave out the speed-against-error study")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--no-progress", action="store_true", help="no progress bars")
     r.set_defaults(func=_reproduce)
 
     b = subparsers.add_parser("bench", help="measured benchmarks")
     sub = b.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     a = sub.add_parser("accuracy", help="cost against error of the timestep, contact law, size, "
                                         "sampling and continuum grid")
-    a.add_argument("--out", type=output_path, required=True)
+    a.add_argument("--out", type=output_path, required=True, help="output directory of the accuracy study")
     size = a.add_mutually_exclusive_group()
     size.add_argument("--medium", action="store_true",
                       help="every run to a precision target on mu, so each shift is resolved to <= 0.5 %% "

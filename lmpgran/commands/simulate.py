@@ -5,17 +5,22 @@ its scaled-down variant; see ``lmpgran presets``), or a scene TOML file of any `
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import os
 import time
+import warnings
 from pathlib import Path
 
 from ..simulate.decks import render_deck
 from ..simulate.engine import CHECKPOINT_SECONDS, extend, resume, run
 from ..identity import scene_key
-from ..errors import InputError
+from ..errors import InputError, LmpgranWarning
 from ..scenes.presets import PRESETS, preset
 from ..rundir import SCENE_FILE, RunDir
 from . import add_ranks, output_path
+from .estimates import announce, check_ranks
+from .helptext import material_help, scene_help
 from ..scenes import Material, PlaneShear, Scene, load_scene
 from ..study.cost import check_size
 
@@ -62,10 +67,10 @@ def _add_scene_arguments(p, optional: bool = False) -> None:
                    help="with a preset: its scaled-down variant (H = 20d, shorter run)")
     g = p.add_argument_group("plane shear")
     for flag in SCENE_FLAGS:
-        g.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
+        g.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=scene_help(SCENE_FLAGS[flag][0]))
     m = p.add_argument_group("material")
     for flag in MATERIAL_FLAGS:
-        m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X")
+        m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=material_help(MATERIAL_FLAGS[flag][0]))
 
 
 def scene_from_args(args) -> Scene:
@@ -118,9 +123,15 @@ def describe(scene: Scene) -> str:
 def register(subparsers) -> None:
     p = subparsers.add_parser("run", help="run a scene or preset in-process (serial or MPI) and print its steady results",
                               description="Checkpoints go to the run directory on the scene's interval and every "
-                                          "--checkpoint-seconds; SIGUSR1 writes one and stops (exit status 75).")
+                                          "--checkpoint-seconds; SIGUSR1 writes one and stops (exit status 75). "
+                                          "The estimated cost is printed first. Units: grain diameter d, "
+                                          "density rho and pressure P are 1.")
     _add_scene_arguments(p, optional=True)
-    p.add_argument("--out", type=output_path, help="run directory (default: runs/<scene>-<hash>)")
+    p.add_argument("--out", type=output_path, help="run directory (default: runs/<scene>-<state>-<hash>)")
+    p.add_argument("--replica", type=int, metavar="K", default=0,
+                   help="independent replica K: a seed derived from --seed and K (default: 0, the seed "
+                        "itself; the same scene and seed repeat a run exactly)")
+    p.add_argument("--yes", action="store_true", help="run even when the estimate is over an hour")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the unfinished run in DIR from its last checkpoint (instead of a scene)")
     _add_run_options(p)
@@ -135,34 +146,36 @@ def register(subparsers) -> None:
     e = subparsers.add_parser("extend", help="continue a finished run to a longer strain (or time), "
                                              "from its final checkpoint; results are recomputed")
     e.add_argument("workdir", type=Path)
-    e.add_argument("--strain", metavar="S", help="the new total strain (plane shear)")
-    e.add_argument("--time", metavar="T", help="the new total time (wall scenes)")
+    e.add_argument("--strain", metavar="S", help="the new total strain, plane shear [strain]")
+    e.add_argument("--time", metavar="T", help="the new total time, wall scenes [d sqrt(rho/P)]")
     _add_run_options(e)
     e.set_defaults(func=_extend)
 
     d = subparsers.add_parser("deck", help="write the standalone LAMMPS deck of a scene (runs nothing)")
     _add_scene_arguments(d)
     d.add_argument("--out", type=output_path, help="directory for deck.lmp and packing.data")
-    d.add_argument("--stdout", action="store_true", help="print the deck instead (no packing)")
+    d.add_argument("--stdout", action="store_true", help="print the deck instead (no packing; default: off)")
     _add_large(d)
     d.set_defaults(func=_deck)
 
     demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (under a minute on 2 cores)")
-    demo.add_argument("--out", type=output_path, default=Path("runs/demo"))
-    demo.add_argument("--no-progress", action="store_true")
+    demo.add_argument("--out", type=output_path, default=Path("runs/demo"),
+                      help="directory of the demo's runs; finished ones are reused (default: runs/demo)")
+    demo.add_argument("--no-progress", action="store_true", help="no progress bar (default: shown)")
     demo.set_defaults(func=_demo)
 
 
 def _add_large(p) -> None:
     p.add_argument("--large", action="store_true",
-                   help="run a scene above the size check (its memory and time are printed when refused)")
+                   help="run a scene above the size check of 5,000,000 atoms or this machine's memory "
+                        "(default: refused, with its memory and time)")
 
 
 def _add_run_options(p) -> None:
     add_ranks(p)
     p.add_argument("--checkpoint-seconds", default=str(CHECKPOINT_SECONDS), metavar="S",
-                   help=f"also checkpoint every S seconds of wall time (default {CHECKPOINT_SECONDS:g})")
-    p.add_argument("--no-progress", action="store_true")
+                   help=f"also checkpoint every S seconds of wall time [s] (default: {CHECKPOINT_SECONDS:g})")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: shown)")
 
 
 def _checkpoint_seconds(text: str) -> float:
@@ -189,33 +202,57 @@ def _run(args) -> int:
         return _resume(args)
     if args.scene is None:
         raise InputError("scene: give a scene ('plane-shear', a preset or a .toml file), or --resume DIR")
-    scene = scene_from_args(args)
+    scene = replica(scene_from_args(args), args.replica)
     ranks = _ranks(args.ranks)
     seconds = _checkpoint_seconds(args.checkpoint_seconds)
     check_size(scene, ranks=ranks, large=args.large)
     workdir = args.out or default_run_directory(scene)
     print(f"{describe(scene)} -> {workdir}")
+    announce(scene, workdir, ranks=ranks, yes=args.yes)
     result = run(scene, workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
-    print(result.summary())
+    print_summary(result)
     return 0
+
+
+def print_summary(result) -> None:
+    """A result's summary on stdout; its warning lines go to the one warning channel (stderr)."""
+    for line in result.summary().splitlines():
+        if line.startswith("WARNING: "):
+            warnings.warn(line.removeprefix("WARNING: "), LmpgranWarning, stacklevel=2)
+        else:
+            print(line)
+
+
+def replica(scene: Scene, k: int) -> Scene:
+    """Replica ``k`` of ``scene``: the same scene with a seed derived from its seed and ``k``
+    (k = 0 is the scene itself). Replicas are independent runs of one state point."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+        raise InputError(f"--replica: must be an integer >= 0, got {k!r}")
+    if k == 0:
+        return scene
+    digest = hashlib.sha256(f"lmpgran replica {scene.seed} {k}".encode()).digest()
+    seed = 1 + int.from_bytes(digest[:4], "big") % (2**31 - 2)  # LAMMPS seeds: 1 .. 2^31 - 1
+    return dataclasses.replace(scene, seed=seed)
 
 
 def _resume(args) -> int:
     ranks, seconds = _ranks(args.ranks), _checkpoint_seconds(args.checkpoint_seconds)
+    check_ranks(ranks)
     if not (args.workdir / SCENE_FILE).exists():
         raise InputError(f"--resume: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
     result = resume(args.workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
-    print(result.summary())
+    print_summary(result)
     return 0
 
 
 def _extend(args) -> int:
     ranks, seconds = _ranks(args.ranks), _checkpoint_seconds(args.checkpoint_seconds)
+    check_ranks(ranks)
     lengths = {f: _convert(f, getattr(args, f), float) for f in ("strain", "time") if getattr(args, f) is not None}
     if not (args.workdir / SCENE_FILE).exists():
         raise InputError(f"workdir: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
     result = extend(args.workdir, **lengths, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
-    print(result.summary())
+    print_summary(result)
     return 0
 
 

@@ -31,16 +31,16 @@ def register(subparsers) -> None:
     r.add_argument("--local", action="store_true", required=True, help="run here (for a cluster: study submit)")
     add_workers(r, type=int, help="jobs run at once (default: cores / --ranks)")
     add_ranks(r, type=int, default=1, help="MPI ranks per job")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     s = action("submit", "write the batch scripts and queue them (sims array -> analysis -> aggregation)",
                _submit)
-    s.add_argument("--scheduler", choices=["slurm", "pbs"], default="slurm")
-    s.add_argument("--partition")
-    s.add_argument("--account")
+    s.add_argument("--scheduler", choices=["slurm", "pbs"], default="slurm", help="batch system")
+    s.add_argument("--partition", help="partition (queue) of every job (default: the site's)")
+    s.add_argument("--account", help="account charged for every job (default: the site's)")
     s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
                                   "(default: twice the estimate of the longest job)")
-    s.add_argument("--nodes", type=positive_integer)
+    s.add_argument("--nodes", type=positive_integer, help="nodes per simulation (default: the scheduler's)")
     add_option(s, "--ranks", old="--ntasks", type=int, metavar="R",
                help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
     s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
@@ -67,8 +67,8 @@ def register(subparsers) -> None:
 
     t = action("task", "run one job (what each batch array task calls)", _task)
     t.add_argument("index", help="the job's index in the study (or its hash)")
-    t.add_argument("--lammps-cmd", metavar="CMD")
-    t.add_argument("--launcher", metavar="CMD")
+    t.add_argument("--lammps-cmd", metavar="CMD", help="run the standalone deck with this LAMMPS command")
+    t.add_argument("--launcher", metavar="CMD", help="run lmpgran's in-process runner under CMD")
     add_ranks(t, type=int, default=1, help="MPI ranks")
 
 

@@ -48,7 +48,7 @@ from MDAnalysis.lib.mdamath import triclinic_box
 from MDAnalysis.lib.util import store_init_arguments
 from MDAnalysis.topology.base import TopologyReaderBase
 
-from ..errors import InputError
+from ..errors import InputError, LmpgranWarning
 from . import RUN_RECORD
 
 #: The contact network dump's columns, in the deck's order: grain ids (named as OVITO's
@@ -73,7 +73,7 @@ _OPTIONAL = ("type", "vz", "omegaz", "ix", "iy", "iz")
 _TIMESTEP_ITEM = b"ITEM: TIMESTEP"
 
 
-class DumpWarning(UserWarning):
+class DumpWarning(LmpgranWarning):
     """A frame of a dump was skipped (truncated, NaN, or inconsistent)."""
 
 

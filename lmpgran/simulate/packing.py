@@ -191,6 +191,7 @@ def prepare_packing(scene: PlaneShear, *, cache: Path | None = None, refresh: bo
         if final.exists() and fault is not None:
             print(f"lmpgran: warning: cached packing {final} is damaged ({fault}); rebuilding it",
                   file=sys.stderr)
+        print(f"building the packing of {scene.grains:,} grains (once; cached in {root})", flush=True)
         _build(scene, key, root, final)
     return _read_packing(final)
 

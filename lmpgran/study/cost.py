@@ -1,8 +1,12 @@
-"""What a study will cost: predicted atom-steps and core-hours per job, from the scene's size."""
+"""What a run or a study will cost: predicted atom-steps, core-hours and wall time, from the
+scene's size and the speeds measured in finished runs."""
 from __future__ import annotations
 
+import json
 import math
 import os
+import statistics
+from pathlib import Path
 
 from ..errors import InputError
 from ..simulate.kinds import recipe_for
@@ -12,6 +16,65 @@ from .points import Job, Study
 #: barostat) on this machine: 4.62e6 at 10k grains, 4.80e6 at 2.5k (idle, benchmarks/
 #: bench_engine.py; the older deck without the barostat ran 5.4-6.5e6). See docs/hpc.md.
 ATOM_STEPS_PER_CORE_SECOND = 4.6e6
+
+
+#: In-situ strip profiles (sampled every 5 steps) make a run 1.47x slower (docs/walls.md).
+PROFILE_COST = 1.47
+#: Above this wall time a run needs ``--yes``.
+LONG_RUN_SECONDS = 3600.0
+
+
+def cost_factor(scene) -> float:
+    """How much slower than a plain run one atom-step of ``scene`` is (its profiles)."""
+    return PROFILE_COST if getattr(scene, "profile_every", None) else 1.0
+
+
+def cores() -> int:
+    """The CPUs this process may use (the Slurm allocation, not the whole node)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _plain_rate(record: dict) -> float | None:
+    """A finished run's atom-steps/s per core, as if it had no profiles."""
+    try:
+        rate = float(record["atom_steps_per_second"]) / max(int(record["ranks"]), 1)
+        scene = record.get("scene", {})
+    except (KeyError, TypeError, ValueError):
+        return None
+    profiles = scene.get("profile_strain") or scene.get("profile_time")
+    rate *= PROFILE_COST if profiles else 1.0
+    return rate if math.isfinite(rate) and rate > 0 else None
+
+
+def measured_rate(root: Path | None, default: float = ATOM_STEPS_PER_CORE_SECOND) -> tuple[float, int]:
+    """``(rate, n)``: the median plain atom-steps/s per core of the ``n`` finished runs found
+    one or two levels under ``root`` (their run.json), else ``(default, 0)``."""
+    rates = []
+    if root is not None and Path(root).is_dir():
+        for path in [*Path(root).glob("*/run.json"), *Path(root).glob("*/*/run.json")]:
+            try:
+                record = json.loads(path.read_text())
+            except (OSError, ValueError):
+                continue
+            if isinstance(record, dict) and record.get("status") == "complete":
+                rate = _plain_rate(record)
+                if rate is not None:
+                    rates.append(rate)
+    return (statistics.median(rates), len(rates)) if rates else (default, 0)
+
+
+def run_cost(scene, *, ranks: int = 1, rate: float = ATOM_STEPS_PER_CORE_SECOND,
+             steps: int | None = None) -> dict:
+    """Predicted atom-steps, core-hours and wall seconds of one run on ``ranks`` ranks. MPI
+    ranks beyond the cores share them: the wall time counts at most :func:`cores` of them."""
+    atoms = recipe_for(scene).atoms(scene)
+    atom_steps = atoms * (scene.steps if steps is None else steps)
+    core_seconds = atom_steps * cost_factor(scene) / rate
+    return {"atoms": atoms, "atom_steps": atom_steps, "core_hours": core_seconds / 3600.0,
+            "wall_seconds": core_seconds / min(ranks, cores())}
 
 
 #: Memory per atom of a LAMMPS granular run: 340-540 bytes measured (peak RSS) compressing
@@ -39,11 +102,10 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
     to a precision: its ``max_strain``, the most it may run)."""
     scene = job.scene
-    atoms = recipe_for(scene).atoms(scene)
     steps = scene.steps_for(scene.max_strain) if getattr(scene, "target_error", None) else scene.steps
-    atom_steps = atoms * steps
-    out = {"label": job.label, "grains": atoms, "steps": steps,
-           "atom_steps": atom_steps, "core_hours": atom_steps / rate / 3600.0}
+    cost = run_cost(scene, rate=rate, steps=steps)
+    out = {"label": job.label, "grains": cost["atoms"], "steps": steps,
+           "atom_steps": cost["atom_steps"], "core_hours": cost["core_hours"]}
     record = job.rundir.record()
     if job.rundir.is_complete():
         # Every execution of a resumed run counts (older records: the last one only).
