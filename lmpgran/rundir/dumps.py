@@ -9,7 +9,11 @@ any extra columns) with a fast reader registered in MDAnalysis as format ``"LMPG
 - the box is kept exactly as written (tilt included), so frames just after a box flip are
   handled; :func:`unwrapped_positions` unwraps as r + ix·a + iy·b + iz·c with the frame's own
   box vectors (MDAnalysis ``unwrap_images`` ignores the tilt);
-- time is step × timestep.
+- time is step × timestep, and ``u.trajectory.dt`` is the time between frames (MDAnalysis's
+  meaning, which MSD-type analyses assume), not the MD step (``u.trajectory.timestep``);
+- lengths are in grain diameters d and times in d·sqrt(rho/P). MDAnalysis has no such units, so
+  the reader declares its own base units (Angstrom, ps): no conversion is ever applied, and
+  :data:`UNITS` says what the numbers mean.
 
 MDAnalysis stores positions and velocities in float32. Analyses here need float64 (velocity
 differences between neighbours are small), so the reader also keeps float64 copies in
@@ -278,13 +282,13 @@ class GranularDumpReader(ReaderBase):
     """
 
     format = FORMAT
-    units = {"time": None, "length": None, "velocity": None}
+    # MDAnalysis's base units, so that it never converts; the numbers are in UNITS.
+    units = {"time": "ps", "length": "Angstrom", "velocity": "Angstrom/ps"}
 
     @store_init_arguments
     def __init__(self, filename, shear_rate=None, timestep=None, **kwargs):
         self.run_info = _read_run_info(Path(str(filename)))
         shear_rate, timestep = _resolve_meta(self.run_info, shear_rate, timestep)
-        kwargs["dt"] = 1.0 if timestep is None else timestep  # time is the step when unknown
         super().__init__(filename, **kwargs)
         self.shear_rate = shear_rate
         self.timestep = timestep
@@ -293,6 +297,7 @@ class GranularDumpReader(ReaderBase):
         self._layout = index.layout
         self._starts, self._ends = index.starts, index.ends
         self.steps = np.array(index.steps, dtype=np.int64)
+        self._ts_kwargs["dt"] = frame_interval(self.steps, timestep)  # MDAnalysis's dt
         self.boxes = np.array(index.boxes)[:, :3]
         self._origins = np.array(index.boxes)[:, 3]
         self._boundary = index.boundary
@@ -551,6 +556,18 @@ def read_local_dump(path) -> LocalDump:
 # Public helpers
 
 
+#: What the reader's numbers mean (lmpgran's dimensionless units: d = rho = P = 1).
+UNITS = {"length": "d (mean grain diameter)", "time": "d sqrt(rho/P)", "velocity": "sqrt(P/rho)"}
+
+
+def frame_interval(steps: np.ndarray, timestep: float | None) -> float:
+    """The time between frames: the median step gap x ``timestep`` (x 1 when the timestep is
+    unknown, so that time counts steps); one frame: ``timestep``."""
+    per_step = 1.0 if timestep is None else float(timestep)
+    gaps = np.diff(np.asarray(steps, dtype=np.int64))
+    return per_step * float(np.median(gaps)) if gaps.size and np.median(gaps) > 0 else per_step
+
+
 def load(path, **meta) -> Universe:
     """Load a LAMMPS granular dump as an MDAnalysis Universe.
 
@@ -594,3 +611,51 @@ def unwrapped_positions(ts) -> np.ndarray:
     if "image" not in ts.data:
         raise InputError("unwrap: the dump has no image flags (ix, iy); add them to `dump custom`")
     return r + ts.data["image"] @ ts.data["box"]
+
+
+def steady_from_time(run_info: dict) -> float | None:
+    """The time at which a finished run's steady window starts (run.json), or None if unknown.
+
+    Plane shear: the transient strain over the shear rate; wall scenes: the detected window.
+    """
+    window = run_info.get("steady_state") or {}
+    if window.get("from_time") is not None:
+        return float(window["from_time"])
+    strain = (run_info.get("transient") or {}).get("strain")
+    rate = (run_info.get("lees_edwards") or {}).get("shear_rate")
+    if strain is not None and rate:
+        return float(strain) / abs(float(rate))
+    return None
+
+
+def _bounds_lines(box: np.ndarray, origin: np.ndarray) -> list[str]:
+    """Rows a, b, c and the origin -> LAMMPS's triclinic bounding box lines (Howto_triclinic)."""
+    (lx, _, _), (xy, ly, _), (xz, yz, lz) = (map(float, row) for row in box)
+    xlo, ylo, zlo = map(float, origin)
+    xlo_b = xlo + min(0.0, xy, xz, xy + xz)
+    xhi_b = xlo + lx + max(0.0, xy, xz, xy + xz)
+    ylo_b, yhi_b = ylo + min(0.0, yz), ylo + ly + max(0.0, yz)
+    return [f"{xlo_b!r} {xhi_b!r} {xy!r}", f"{ylo_b!r} {yhi_b!r} {xz!r}", f"{zlo!r} {zlo + lz!r} {yz!r}"]
+
+
+def write_frame(file, step: int, box: np.ndarray, origin: np.ndarray, boundary, columns: dict) -> None:
+    """One ``dump custom`` frame, as LAMMPS writes it, to the open text ``file``.
+
+    ``columns`` maps column names to arrays of one value per atom (``id`` first); integer
+    arrays are written as integers. OVITO, MDAnalysis and :func:`load` read the result.
+    Column names are checked: one word of letters, digits, ``_``, ``.``, ``[`` or ``]``.
+    """
+    names = list(columns)
+    bad = [n for n in names if not n or not all(c.isalnum() or c in "_.[]" for c in n)]
+    if bad:
+        raise InputError(f"columns: {bad!r} are not dump column names (letters, digits, _ . [ ])")
+    arrays = [np.asarray(columns[n]) for n in names]
+    n_atoms = len(arrays[0])
+    if any(len(a) != n_atoms for a in arrays):
+        raise InputError("columns: every column needs one value per atom")
+    file.write(f"ITEM: TIMESTEP\n{int(step)}\nITEM: NUMBER OF ATOMS\n{n_atoms}\n")
+    file.write(f"ITEM: BOX BOUNDS xy xz yz {' '.join(boundary)}\n")
+    file.write("\n".join(_bounds_lines(np.asarray(box, float), np.asarray(origin, float))) + "\n")
+    file.write("ITEM: ATOMS " + " ".join(names) + "\n")
+    table = pd.DataFrame({n: a for n, a in zip(names, arrays)})
+    table.to_csv(file, sep=" ", header=False, index=False, float_format="%.9g", lineterminator="\n")
