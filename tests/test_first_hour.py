@@ -152,3 +152,52 @@ def test_cli_warning_lines_leave_stdout(capsys):
         print_summary(Result())
     assert capsys.readouterr().out == "steady after strain 0.03\nmu = 0.35\n"
     assert [str(w.message) for w in caught] == ["few samples"]
+
+
+# --- lmpgran runs ------------------------------------------------------------------------------
+from lmpgran.commands import plus_minus
+from lmpgran.rundir import RunDir
+
+
+@pytest.mark.parametrize("mean, error, text", [
+    (0.7827, 0.0009721, "0.78270 ± 0.00097"), (1.0, 0.003226, "1.0000 ± 0.0032"),
+    (0.3853, 0.003748, "0.3853 ± 0.0037"), (123.4, 15.0, "123 ± 15"), (0.5, float("nan"), "0.5"),
+    (None, None, "-"),
+])
+def test_plus_minus(mean, error, text):
+    assert plus_minus(mean, error) == text
+
+
+def _fake_run(path, *, complete=False, outcome="complete", steps=1000, grains=500):
+    scene = PlaneShear(grains=grains, strain=1.0)
+    path.mkdir(parents=True)
+    rundir = RunDir(path)
+    rundir.write_scene(scene.to_dict())
+    rundir.record_execution({"start": "t0", "first_step": 0, "steps_run": steps, "ranks": 2,
+                             "core_seconds": 7200.0, "outcome": outcome})
+    if complete:
+        rundir.write_record({"status": "complete", "steady": {"mu": {"mean": 0.3853, "error": 0.003748}}})
+    return scene
+
+
+def test_runs_lists_scene_state_progress_mu_and_cost(tmp_path, capsys):
+    scene = _fake_run(tmp_path / "a", complete=True, steps=PlaneShear(grains=500, strain=1.0).steps)
+    _fake_run(tmp_path / "study" / "jobs" / "b", outcome="stopped", steps=10)
+    _fake_run(tmp_path / "c", outcome="LammpsError")
+    (tmp_path / "a" / "in_situ").mkdir()  # a run's own folders are not searched
+    assert main(["runs", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["run", "scene", "state", "progress", "mu", "core-hours"]
+    a, b, c = lines[1:4]
+    assert a.split()[:4] == ["a", "plane-shear", f"I={scene.inertial_number_value:g}", "N=500"]
+    assert "complete" in a and "strain 1 / 1" in a and "0.3853 ± 0.0037" in a and a.endswith("2")
+    assert b.startswith("c ") and "failed (LammpsError)" in b
+    assert c.startswith("study/jobs/b") and "stopped" in c
+    assert lines[-1] == f"3 run(s) under {tmp_path}, 1 complete"
+
+
+def test_runs_without_a_directory(tmp_path, capsys):
+    assert main(["runs", str(tmp_path / "none")]) == 0
+    assert "does not exist yet" in capsys.readouterr().out
+    (tmp_path / "file").write_text("")
+    assert main(["runs", str(tmp_path / "file")]) == 2

@@ -65,3 +65,16 @@ def add_ranks(parser, help: str = "MPI ranks per run, under mpirun", **kwargs) -
 def add_workers(parser, help: str, **kwargs) -> None:
     """``--workers`` (parallel worker processes), with ``--jobs`` as its deprecated alias."""
     add_option(parser, "--workers", old="--jobs", metavar="K", help=help, **kwargs)
+
+
+def plus_minus(mean, error) -> str:
+    """``0.7827 ± 0.00097``: the error to 2 significant digits, the mean to the same place.
+
+    A stand-in until the project's one number formatter lands; every command calls this one.
+    """
+    if mean is None or not math.isfinite(mean):
+        return "-"
+    if error is None or not math.isfinite(error) or error <= 0:
+        return f"{mean:.4g}"
+    places = max(0, 1 - math.floor(math.log10(error)))
+    return f"{mean:.{places}f} ± {error:.{places}f}"
