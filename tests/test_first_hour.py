@@ -201,3 +201,35 @@ def test_runs_without_a_directory(tmp_path, capsys):
     assert "does not exist yet" in capsys.readouterr().out
     (tmp_path / "file").write_text("")
     assert main(["runs", str(tmp_path / "file")]) == 2
+
+
+# --- analyze: the steady window and one format ------------------------------------------------
+def _patch_run(tmp_path, transient_strain):
+    from test_clusters import RATE, patch_frame
+
+    run = tmp_path / "run"
+    run.mkdir()
+    frames = [patch_frame(step, centre=(2.0 * step, 5.0), seed=step)[0] for step in range(4)]
+    (run / "dump.lammpstrj").write_text("".join(frames))
+    (run / "run.json").write_text(json.dumps({"timestep": 0.5, "lees_edwards": {"shear_rate": RATE},
+                                              "transient": {"strain": transient_strain}}))
+    return run, RATE
+
+
+def test_analyze_defaults_to_the_steady_window_and_prints_error_bars(tmp_path, capsys):
+    run, rate = _patch_run(tmp_path, transient_strain=None)
+    # Steps 0..3 at dt 0.5 are times 0, 0.5, 1, 1.5: a transient to time 1 leaves 2 frames.
+    (run / "run.json").write_text(json.dumps({"timestep": 0.5, "lees_edwards": {"shear_rate": rate},
+                                              "transient": {"strain": rate * 1.0}}))
+    assert main(["analyze", str(run / "dump.lammpstrj"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("2 frame(s), the steady window from time 1 (run.json)")
+    assert "jammed fraction" in out and " ± " in out and "n_eff" in out
+    summary = json.loads((run / "analysis" / "analysis.json").read_text())
+    assert summary["frames"] == 2 and set(summary["steady"]["jammed_fraction"]) == {
+        "mean", "error", "inefficiency", "n_eff"}
+    assert main(["analyze", str(run / "dump.lammpstrj"), "--quiet", "--all-frames",
+                 "--out", str(tmp_path / "all")]) == 0
+    assert capsys.readouterr().out.startswith("4 frame(s), every frame")
+    # plot clusters takes the run directory (or a study job's), whose analysis/ has the format.
+    assert main(["plot", "clusters", str(run), "--out", str(tmp_path / "fig")]) == 0

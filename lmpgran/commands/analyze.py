@@ -9,23 +9,28 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
-from ..rundir import atomic, write_json
-from . import output_path, positive_integer
+from ..rundir import ANALYSIS_DIR
+from . import output_path, plus_minus, positive_integer
 
 ANALYSES = ("gradient", "clusters")
-SUMMARY = "analysis.json"
+SUMMARY = "analysis.json"  # lmpgran.analysis.tables.SUMMARY, without importing the analyses
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("analyze", help="velocity gradient and jammed clusters of a dump")
+    p = subparsers.add_parser("analyze", help="velocity gradient and jammed clusters of a dump, "
+                                              "on the steady window; prints their averages")
     p.add_argument("dump", type=Path, help="LAMMPS dump custom file (run.json beside it is read)")
     p.add_argument("--what", default="gradient,clusters",
                    help=f"comma-separated analyses among {', '.join(ANALYSES)} (default: both)")
-    p.add_argument("--out", type=output_path, required=True, help="directory for the result tables")
+    p.add_argument("--out", type=output_path,
+                   help="directory for the result tables (default: analysis/ beside the dump, "
+                        "where a study's analysis goes)")
     _frame_options(p)
-    p.add_argument("--start", type=int, default=None, help="first frame index")
-    p.add_argument("--stop", type=int, default=None, help="frame index to stop before")
-    p.add_argument("--step", type=positive_integer, default=None, help="analyse every STEP-th frame")
+    p.add_argument("--all-frames", action="store_true",
+                   help="every frame, the start-up transient too (default: run.json's steady window)")
+    p.add_argument("--start", type=int, default=None, help="first frame index (default: the steady window's)")
+    p.add_argument("--stop", type=int, default=None, help="frame index to stop before (default: the end)")
+    p.add_argument("--step", type=positive_integer, default=None, help="analyse every STEP-th frame (default: 1)")
     p.add_argument("--workers", type=int, default=1, help="processes (MDAnalysis multiprocessing)")
     p.add_argument("--format", choices=("parquet", "csv"), default=None,
                    help="table format (default: parquet if pyarrow is installed, else csv)")
@@ -41,7 +46,8 @@ def register(subparsers) -> None:
     _frame_options(maps)
     maps.set_defaults(func=_plot_maps)
     sizes = kinds.add_parser("clusters", help="cluster-size PDF and <l> against I (Fig. 4)")
-    sizes.add_argument("results", type=Path, nargs="+", help="directories written by `lmpgran analyze`")
+    sizes.add_argument("results", type=Path, nargs="+",
+                       help="directories written by `lmpgran analyze`, or runs (study jobs too) holding one")
     sizes.add_argument("--out", type=output_path, required=True, help="directory for the PNG files")
     sizes.set_defaults(func=_plot_clusters)
 
@@ -96,95 +102,67 @@ def _table_format(requested):
     return requested or "parquet"
 
 
-def _write(frame: pd.DataFrame, out: Path, name: str, fmt: str) -> Path:
-    path = out / f"{name}.{fmt}"
-    with atomic(path) as tmp:  # never a half-written table
-        if fmt == "parquet":
-            frame.to_parquet(tmp, index=False)
-        else:
-            frame.to_csv(tmp, index=False)
-    return path
+def _steady_window(args, reader) -> tuple[list[int] | None, str]:
+    """The frames to analyse by default: those in run.json's steady window (all without one)."""
+    from ..rundir.dumps import steady_from_time
+
+    if args.all_frames or any(v is not None for v in (args.start, args.stop, args.step)):
+        return None, "frames as selected" if not args.all_frames else "every frame"
+    start = steady_from_time(reader.run_info)
+    if start is None:
+        return None, "every frame (no steady window in run.json)"
+    times = reader.steps * (reader.timestep or 1.0)
+    frames = [int(i) for i in np.flatnonzero(times >= start)]
+    if not frames:
+        raise InputError(f"{args.dump}: no frame is in the steady window (from time {start:.4g}); "
+                         "pass --all-frames")
+    return frames, f"the steady window from time {start:.4g} (run.json)"
+
+
+def print_summary(summary: dict) -> None:
+    """The analysed frames and each steady average with its error bar and n_eff."""
+    from ..analysis.tables import SUMMARY_LABELS
+
+    print(f"{summary['frames']} frame(s), {summary['window']}")
+    width = max(len(v) for v in SUMMARY_LABELS.values())
+    for name, e in summary["steady"].items():
+        n_eff = "" if e["n_eff"] is None else f"   (n_eff = {e['n_eff']:.3g})"
+        print(f"  {SUMMARY_LABELS.get(name, name):<{width}}  {plus_minus(e['mean'], e['error'])}{n_eff}")
 
 
 def _analyze(args) -> int:
     from ..analysis import JammedClusters, VelocityGradient, run_together
+    from ..analysis.tables import SUMMARY, write_analysis
 
     what = _parse_what(args.what)
     fmt = _table_format(args.format)
     if args.workers < 1:
         raise InputError(f"workers: must be >= 1, got {args.workers}")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out: {args.out} is a file, not a directory")
+    out = args.out or args.dump.parent / ANALYSIS_DIR
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} is a file, not a directory")
     u, grains = _universe(args)
-    n_frames = len(u.trajectory)
-    if not range(n_frames)[slice(args.start, args.stop, args.step)]:
+    reader = u.trajectory
+    n_frames = len(reader)
+    frames, window = _steady_window(args, reader)
+    if frames is None and not range(n_frames)[slice(args.start, args.stop, args.step)]:
         raise InputError(f"--start, --stop: select no frame of {args.dump}, which has {n_frames} "
                          f"(start {args.start}, stop {args.stop})")
     kinds = {"gradient": VelocityGradient, "clusters": JammedClusters}
     analyses = {name: kinds[name](grains, shear_rate=args.shear_rate) for name in what}
-    selection = {"start": args.start, "stop": args.stop, "step": args.step}
+    selection = ({"frames": frames} if frames is not None else
+                 {"start": args.start, "stop": args.stop, "step": args.step})
     if args.workers > 1:
         for analysis in analyses.values():
             analysis.run(**selection, backend="multiprocessing", n_workers=args.workers)
     else:  # one pass: each frame read and triangulated once for both analyses
         run_together(list(analyses.values()), **selection, verbose=not args.quiet)
-    args.out.mkdir(parents=True, exist_ok=True)
-    reader = u.trajectory
-    per_frame, written = None, []
-
-    def frame_columns(analysis):
-        return pd.DataFrame({"frame": analysis.frames, "step": reader.steps[analysis.frames],
-                             "time": analysis.times})
-
-    if "gradient" in analyses:
-        gradient = analyses["gradient"]
-        F = gradient.results.F
-        n_frames, n = F.shape[:2]
-        table = frame_columns(gradient).loc[np.repeat(np.arange(n_frames), n)].reset_index(drop=True)
-        table["id"] = np.tile(gradient.results.ids, n_frames)
-        for a, b, name in ((0, 0, "F_xx"), (0, 1, "F_xy"), (1, 0, "F_yx"), (1, 1, "F_yy")):
-            table[name] = F[:, :, a, b].ravel()
-        table["vorticity"] = gradient.results.vorticity.ravel()
-        written.append(_write(table, args.out, "gradient", fmt))
-        per_frame = frame_columns(gradient)
-        per_frame["mean_F_xy"] = np.nanmean(F[:, :, 0, 1], axis=1)
-        per_frame["mean_F_yx"] = np.nanmean(F[:, :, 1, 0], axis=1)
-    if "clusters" in analyses:
-        clusters = analyses["clusters"]
-        res = clusters.results
-        counts = np.array([len(s) for s in res.sizes], dtype=int)
-        table = frame_columns(clusters).loc[np.repeat(np.arange(len(counts)), counts)].reset_index(drop=True)
-        table["cluster"] = np.concatenate([np.arange(c) for c in counts]) if counts.sum() else []
-        table["n"] = np.concatenate(res.sizes) if counts.sum() else []
-        table["length"] = np.concatenate(res.lengths) if counts.sum() else []
-        written.append(_write(table, args.out, "clusters", fmt))
-        frames = frame_columns(clusters)
-        frames["jammed_fraction"] = res.jammed_fraction
-        frames["mean_relative_speed"] = res.mean_relative_speed
-        frames["n_clusters"] = counts
-        frames["mean_length"] = [float(np.mean(x)) if len(x) else np.nan for x in res.lengths]
-        frames["mean_length_per_grain"] = [float((x**3).sum() / (x**2).sum()) if len(x) else np.nan
-                                           for x in res.lengths]
-        per_frame = frames if per_frame is None else per_frame.merge(frames, on=["frame", "step", "time"])
-    written.append(_write(per_frame, args.out, "frames", "csv"))
-
-    diameter = float(2 * np.mean(grains.radii))
     shear_rate = args.shear_rate if args.shear_rate is not None else reader.shear_rate
-    summary = {
-        "dump": str(args.dump.resolve()),
-        "what": what,
-        "frames": int(len(per_frame)),
-        "shear_rate": shear_rate,
-        "timestep": reader.timestep,
-        "diameter": diameter,
-        # Dimensionless units P = rho = 1: I = γ̇ d / sqrt(P/ρ).
-        "inertial_number": None if shear_rate is None else abs(shear_rate) * diameter,
-        "skipped": reader.skipped,
-        "tables": [p.name for p in written],
-    }
-    write_json(args.out / SUMMARY, summary)
-    print(f"wrote {', '.join(p.name for p in written)} and {SUMMARY} to {args.out} ({len(per_frame)} frames)")
-    _skipped_error(u, f"results for the other {len(per_frame)} frames are in {args.out}")
+    summary = write_analysis(analyses, reader, grains, out, fmt=fmt, dump=args.dump,
+                             shear_rate=shear_rate, window=window)
+    print_summary(summary)
+    print(f"wrote {', '.join(summary['tables'])} and {SUMMARY} to {out}")
+    _skipped_error(u, f"results for the other {summary['frames']} frames are in {out}")
     return 0
 
 
@@ -226,6 +204,8 @@ def _plot_clusters(args) -> int:
     runs, inertial, diameters = [], [], []
     means = {"cluster": [], "grain": []}
     for directory in args.results:
+        if not (directory / SUMMARY).exists() and (directory / ANALYSIS_DIR / SUMMARY).exists():
+            directory = directory / ANALYSIS_DIR  # a run (or study job) directory
         summary_path = directory / SUMMARY
         if not summary_path.exists():
             raise InputError(f"results: {directory} has no {SUMMARY}; run `lmpgran analyze ... --out {directory}`")

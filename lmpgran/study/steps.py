@@ -31,6 +31,7 @@ def cluster_length(job: Job) -> dict:
     models), so other scenes give no columns.
     """
     from ..analysis.clusters import JammedClusters, mean_length_estimate
+    from ..analysis.tables import write_analysis
     from ..rundir.dumps import load
     from ..simulate.results import steady_frames
 
@@ -43,13 +44,18 @@ def cluster_length(job: Job) -> dict:
     frames = steady_frames(universe, job.rundir.record())
     if len(frames) < 2:
         raise InputError(f"job {job.label!r}: fewer than 2 snapshots after the transient strain")
-    lengths = JammedClusters(universe.atoms).run(frames=frames).results.lengths
-    return {"ell": mean_length_estimate(lengths).to_dict()}
+    clusters = JammedClusters(universe.atoms).run(frames=frames)
+    # The same tables and analysis.json as `lmpgran analyze`, so `lmpgran plot clusters` reads them.
+    write_analysis({"clusters": clusters}, universe.trajectory, universe.atoms, job.rundir.analysis_dir,
+                   fmt="parquet", dump=job.rundir.dump, shear_rate=universe.trajectory.shear_rate,
+                   window="the steady window (run.json)")
+    return {"ell": mean_length_estimate(clusters.results.lengths).to_dict()}
 
 
 def model_errors(job: Job) -> dict:
     """The local, cooperative and cluster models against the job's measured strip profiles:
-    each model's relative L2 error in I(y), and the mean lengths <xi> and <l> (Table 1, Fig. 8).
+    each model's log error in I(y) (the RMS of log10(I_model / I_DEM), the score the report and
+    README rank by), and the mean lengths <xi> and <l> (Table 1, Fig. 8).
 
     Wall scenes only (plane shear is homogeneous), from the profiles the run wrote.
     """
@@ -62,7 +68,7 @@ def model_errors(job: Job) -> dict:
     if profile is None:
         raise InputError(f"job {job.label!r}: the models step needs strip profiles; set profile_time")
     result = compare(profile)
-    out = {f"{model}_rel_l2": float(row.rel_l2) for model, row in result.errors.iterrows()}
+    out = {f"{model}_log_error": float(row.log_rms) for model, row in result.errors.iterrows()}
     out.update(xi_mean=float(result.mean_xi), ell_mean=float(result.mean_ell))
     return out
 
