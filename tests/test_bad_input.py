@@ -68,7 +68,7 @@ CASES = [
      "sweeps"),
     ("study-sweep-not-a-list", {"st.toml": STUDY.replace("[0.1, 0.05]", '"fast"')},
      ["study", "estimate", "in/st.toml"], "[sweep] inertial_number"),
-    ("study-run-not-local", {"st.toml": STUDY}, ["study", "run", "in/st.toml", "--root", "out/st"], "--local"),
+    ("study-run-missing", {}, ["study", "run", "in/none.toml", "--root", "out/st"], "none.toml"),
     ("study-cores", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--cores", "0"], "--cores"),
     ("study-override-unknown", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--override", "colour=1"],
      "--override colour"),

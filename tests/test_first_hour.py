@@ -233,3 +233,24 @@ def test_analyze_defaults_to_the_steady_window_and_prints_error_bars(tmp_path, c
     assert capsys.readouterr().out.startswith("4 frame(s), every frame")
     # plot clusters takes the run directory (or a study job's), whose analysis/ has the format.
     assert main(["plot", "clusters", str(run), "--out", str(tmp_path / "fig")]) == 0
+
+
+# --- study estimates ---------------------------------------------------------------------------
+def test_makespan_places_the_longest_jobs_first():
+    assert cost.makespan([4, 3, 3, 2], 2) == 6
+    assert cost.makespan([5, 1, 1], 4) == 5
+    assert cost.makespan([], 2) == 0
+
+
+def test_results_table_gives_errors_to_two_digits():
+    import pandas as pd
+
+    from lmpgran.commands.study import results_table
+
+    table = pd.DataFrame({"label": ["I=0.1", "I=0.01"], "scene.inertial_number": [0.1, 0.01],
+                          "mu": [0.3853, float("nan")], "mu_err": [0.003748, float("nan")],
+                          "core_seconds": [7200.0, float("nan")]})
+    lines = results_table(table).splitlines()
+    assert lines[0].split() == ["job", "inertial_number", "mu", "core-h"]
+    assert lines[1].split() == ["I=0.1", "0.1", "0.3853", "±", "0.0037", "2"]
+    assert lines[2].split() == ["I=0.01", "0.01", "-", "-"]

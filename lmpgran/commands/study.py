@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from . import add_option, add_ranks, add_workers, output_path, positive_integer, positive_number
+from ..study.cost import PROFILE_COST
+from . import add_option, add_ranks, add_workers, output_path, plus_minus, positive_integer, positive_number
 
 
 def register(subparsers) -> None:
@@ -28,7 +29,8 @@ def register(subparsers) -> None:
         return a
 
     r = action("run", "run every unfinished job on this machine, in a process pool", _run)
-    r.add_argument("--local", action="store_true", required=True, help="run here (for a cluster: study submit)")
+    r.add_argument("--local", action="store_true",
+                   help="run here, the only choice of study run (for a cluster: study submit)")
     add_workers(r, type=int, help="jobs run at once (default: cores / --ranks)")
     add_ranks(r, type=int, default=1, help="MPI ranks per job")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -62,8 +64,12 @@ def register(subparsers) -> None:
 
     e = action("estimate", "predicted core-hours per job from scene sizes and measured atom-steps/s",
                _estimate)
-    e.add_argument("--rate", type=positive_number, help="atom-steps/s per core (default: measured here)")
-    e.add_argument("--cores", type=int, default=1, help="also print the wall time on this many cores")
+    e.add_argument("--rate", type=positive_number,
+                   help="atom-steps/s per core (default: the median of the study's finished runs, "
+                        "else the reference machine's)")
+    e.add_argument("--cores", type=int, default=1, help="also print the wall time on this many cores (ideal scaling)")
+    add_workers(e, type=positive_integer, default=None,
+                help="jobs run at once, as `study run --workers` (default: cores / the study's ranks)")
 
     t = action("task", "run one job (what each batch array task calls)", _task)
     t.add_argument("index", help="the job's index in the study (or its hash)")
@@ -83,11 +89,45 @@ def _run(args) -> int:
 
     study = _open(args)
     failed = run_local(study, workers=args.workers, ranks=args.ranks, progress=not args.no_progress)
+    _print_results(study)
     print(f"{study.name}: {len(study.jobs) - len(failed)} of {len(study.jobs)} jobs done; "
           f"tables in {study.root / 'results'}")
     for label, error in failed.items():
         print(f"  failed: {label}: {error}")
     return 3 if failed else 0
+
+
+#: Columns of the results table printed at the end of `study run`, when the jobs have them.
+RESULT_COLUMNS = ("mu", "phi", "I", "ell", "top_wall_shear", "local_log_error", "cooperative_log_error",
+                  "cluster_log_error")
+
+
+def results_table(table) -> str:
+    """A collected table as text: label, the varied parameters, results as mean ± error."""
+    shown = {"job": table["label"]}
+    for column in table.columns:
+        if column.startswith("scene."):
+            shown[column.removeprefix("scene.")] = table[column].map(lambda v: f"{v:g}" if isinstance(v, float) else str(v))
+    for name in RESULT_COLUMNS:
+        if name in table:
+            errors = table[f"{name}_err"] if f"{name}_err" in table else [None] * len(table)
+            shown[name] = [plus_minus(m, e) if m == m and m is not None else "-" for m, e in zip(table[name], errors)]
+    if "core_seconds" in table:
+        shown["core-h"] = table["core_seconds"].map(lambda v: f"{v / 3600:.2g}" if v == v else "-")
+    rows = [dict(zip(shown, values)) for values in zip(*shown.values())]
+    widths = {k: max(len(k), *(len(str(r[k])) for r in rows)) for k in shown}
+    lines = ["  ".join(k.ljust(widths[k]) for k in shown)]
+    lines += ["  ".join(str(r[k]).ljust(widths[k]) for k in shown) for r in rows]
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def _print_results(study) -> None:
+    from ..study import collect
+
+    for kind, table in collect(study, write=False, figures=False).items():
+        if len(table):
+            print(f"== {kind}")
+            print(results_table(table))
 
 
 def _submit(args) -> int:
@@ -167,14 +207,18 @@ def _analyze(args) -> int:
 
 
 def _estimate(args) -> int:
-    from ..study import ATOM_STEPS_PER_CORE_SECOND, estimate
+    from ..study import estimate
+    from ..study.cost import cores, makespan, measured_rate
 
     if args.cores < 1:
         raise InputError(f"--cores: must be an integer >= 1, got {args.cores}")
-    rate = args.rate or ATOM_STEPS_PER_CORE_SECOND
     study = _open(args)
+    rate, measured = (args.rate, 0) if args.rate else measured_rate(study.root)
     table = estimate(study, rate)
-    print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core")
+    source = ("given" if args.rate else f"the median of {measured} finished job(s)" if measured
+              else "the reference machine's; no finished job here yet")
+    print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core ({source}; "
+          f"runs with profiles x{PROFILE_COST:g})")
     cols = ["label", "grains", "steps", "atom_steps", "core_hours"]
     if "measured_core_hours" in table:
         cols.append("measured_core_hours")
@@ -185,6 +229,11 @@ def _estimate(args) -> int:
           f"(ideal scaling; excludes packing preparation)")
     print(f"longest job {table['core_hours'].max():.4g} core-hours: {table['core_hours'].max() / ranks:.4g} h "
           f"on the study's {ranks} rank(s) per job")
+    workers = args.workers or max(1, cores() // ranks)
+    left = table["core_hours"][table.get("measured_core_hours", table["core_hours"] * float("nan")).isna()]
+    wall = makespan(left / ranks, workers) * max(1.0, workers * ranks / cores())
+    print(f"study run --workers {workers}: about {wall:.3g} h wall for the {len(left)} job(s) not done "
+          f"({workers} x {ranks} rank(s) on {cores()} core(s))")
     if "measured_core_hours" in table:
         done = table.dropna(subset=["measured_core_hours"])
         ratio = done["measured_core_hours"].sum() / done["core_hours"].sum()

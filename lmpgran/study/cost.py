@@ -114,6 +114,15 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     return out
 
 
+def makespan(hours, workers: int) -> float:
+    """The wall time of jobs taking ``hours`` each on ``workers`` parallel slots, the longest
+    started first (each next job on the slot free first)."""
+    slots = [0.0] * max(1, int(workers))
+    for h in sorted(hours, reverse=True):
+        slots[slots.index(min(slots))] += h
+    return max(slots)
+
+
 def estimate(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
     import pandas as pd
 

@@ -7,6 +7,7 @@ import sys
 from ..simulate import processes as lifeline
 from ..errors import InputError
 from .collect import analyze, collect
+from .cost import job_cost, measured_rate
 from .points import Job, Study
 from .running import run_job
 from .state import run_complete
@@ -35,16 +36,23 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
     todo = [job for job in study.jobs if not run_complete(job)]
     by_key = {job.key: job for job in study.jobs}
     failed = {}
-    bar = tqdm(total=len(study.jobs), initial=len(study.jobs) - len(todo), unit="job",
-               desc=study.name, disable=not progress, file=sys.stderr)
+    # The bar advances by each job's predicted cost, so that its ETA weighs long jobs as such.
+    rate, _ = measured_rate(study.root)
+    cost = {job.key: max(job_cost(job, rate)["core_hours"] * 3600.0, 1e-3) for job in todo}
+    finished = len(study.jobs) - len(todo)
+    bar = tqdm(total=sum(cost.values()), disable=not progress, file=sys.stderr,
+               bar_format="{desc}: {percentage:3.0f}% of the cost|{bar}| [{elapsed}<{remaining}]")
+    bar.set_description_str(f"{study.name} {finished}/{len(study.jobs)} jobs")
     with lifeline.worker_pool(workers) as pool:
         futures = [pool.submit(_local_worker, job, ranks) for job in todo]
         for future in as_completed(futures):
             key, error = future.result()
+            finished += 1
             if error:
                 failed[by_key[key].label] = error
-                bar.set_postfix(failed=len(failed))
-            bar.update(1)
+            bar.set_description_str(f"{study.name} {finished}/{len(study.jobs)} jobs"
+                                    + (f", {len(failed)} failed" if failed else ""), refresh=False)
+            bar.update(cost[key])
     bar.close()
     failed.update({label: f"analysis: {error}" for label, error in analyze(study)[2].items()})
     collect(study)
