@@ -14,6 +14,7 @@ theme:
 nav:
   - Home and quick start: index.md
   - Units and physics: physics.md
+  - The command line: cli.md
   - Scenes and their decks: scenes.md
   - Wall scenes (PSG, PF): walls.md
   - Studies and HPC: hpc.md
