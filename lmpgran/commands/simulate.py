@@ -19,10 +19,10 @@ from ..errors import InputError, LmpgranWarning
 from ..scenes.presets import PRESETS, preset
 from ..rundir import SCENE_FILE, RunDir
 from . import add_ranks, output_path
-from .estimates import announce, check_ranks
+from .estimates import announce, check_ranks, duration
 from .helptext import material_help, scene_help
 from ..scenes import Material, PlaneShear, Scene, load_scene
-from ..study.cost import check_size
+from ..study.cost import check_size, measured_rate, run_cost
 
 # CLI flag -> (scene field, type). Material flags go into the Material.
 SCENE_FLAGS = {
@@ -158,7 +158,7 @@ def register(subparsers) -> None:
     _add_large(d)
     d.set_defaults(func=_deck)
 
-    demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (under a minute on 2 cores)")
+    demo = subparsers.add_parser("demo", help="a small plane-shear sweep that prints mu(I) (its estimated time is printed first)")
     demo.add_argument("--out", type=output_path, default=Path("runs/demo"),
                       help="directory of the demo's runs; finished ones are reused (default: runs/demo)")
     demo.add_argument("--no-progress", action="store_true", help="no progress bar (default: shown)")
@@ -283,6 +283,12 @@ def _demo(args) -> int:
     print("Lees-Edwards boundaries at fixed Pyy = P, steady values after the transient detected on mu.")
     print(f"Runs go to {args.out}; finished ones are reused, not rerun.\n")
     ranks = min(2, os.cpu_count() or 1)  # MPI over the cores a laptop or CI machine has
+    scenes = [PlaneShear(grains=DEMO_GRAINS, inertial_number=i, strain=s) for i, s in DEMO_SWEEP]
+    todo = [sc for sc, (i, _) in zip(scenes, DEMO_SWEEP) if not RunDir(args.out / f"I{i:g}").is_complete()]
+    rate, _ = measured_rate(args.out)
+    wall = sum(run_cost(sc, ranks=ranks, rate=rate)["wall_seconds"] for sc in todo)
+    print(f"estimate: about {duration(wall)} of simulation for the {len(todo)} run(s) not done yet, on "
+          f"{ranks} rank(s), plus the packing and start-up (133-264 s in all, measured on 2 cores)\n")
     started = time.perf_counter()
     rows = []
     for inertial, strain in DEMO_SWEEP:
