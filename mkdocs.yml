@@ -43,7 +43,7 @@ exclude_docs: |
 plugins:
   - search
   - mkdocs-jupyter:
-      execute: false          # the test suite executes the notebook (tests/test_tutorial.py)
+      execute: false          # stored executed; tests/test_tutorial.py executes it again
       include_source: true
   - mkdocstrings:
       default_handler: python
