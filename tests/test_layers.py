@@ -86,7 +86,8 @@ def test_lmpgran_has_no_import_cycle():
 #: after. The kernel's modules are shared by every stage (lmpgran/__init__.py tells the same order).
 LAYERS = (
     ("kernel", {"lmpgran.errors", "lmpgran.checks", "lmpgran.geometry", "lmpgran.identity", "lmpgran.stats",
-                "lmpgran.provenance", "lmpgran.lammps_env", "lmpgran.display"}),
+                "lmpgran.provenance", "lmpgran.lammps_env", "lmpgran.display",
+                "lmpgran._version"}),  # written by setuptools-scm at build time
     ("scenes", "lmpgran.scenes"),
     ("rundir", "lmpgran.rundir"),
     ("analysis", "lmpgran.analysis"),
@@ -114,7 +115,7 @@ def test_imports_flow_down_the_stages_only():
 
 
 def test_the_package_top_level_stays_small():
-    top = [p for p in PACKAGE.glob("*.py")]
+    top = [p for p in PACKAGE.glob("*.py") if p.name != "_version.py"]  # generated, untracked
     assert len(top) <= 12, sorted(p.name for p in top)
 
 
