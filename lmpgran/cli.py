@@ -26,7 +26,7 @@ class _Formatter(argparse.HelpFormatter):
     def _get_help_string(self, action):
         text = action.help or ""
         default = action.default
-        if ("default" in text or not action.option_strings or default in (None, False, argparse.SUPPRESS)
+        if ("default" in text or not action.option_strings or default in (None, False, [], argparse.SUPPRESS)
                 or isinstance(action, argparse._StoreTrueAction)):
             return text
         return f"{text} (default: %(default)s)"
