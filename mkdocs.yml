@@ -14,6 +14,7 @@ theme:
 nav:
   - Home and quick start: index.md
   - Units and physics: physics.md
+  - The command line: cli.md
   - Scenes and their decks: scenes.md
   - Wall scenes (PSG, PF): walls.md
   - Studies and HPC: hpc.md
@@ -42,7 +43,7 @@ exclude_docs: |
 plugins:
   - search
   - mkdocs-jupyter:
-      execute: false          # the test suite executes the notebook (tests/test_tutorial.py)
+      execute: false          # stored executed; tests/test_tutorial.py executes it again
       include_source: true
   - mkdocstrings:
       default_handler: python

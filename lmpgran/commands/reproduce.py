@@ -27,14 +27,14 @@ def register(subparsers) -> None:
     r.add_argument("--allow-dirty", action="store_true",
                    help="write into the checkout's docs/ although it has uncommitted changes (the report "
                         "then names a commit that cannot make it again)")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--no-progress", action="store_true", help="no progress bars")
     r.set_defaults(func=_reproduce)
 
     b = subparsers.add_parser("bench", help="measured benchmarks")
     sub = b.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     a = sub.add_parser("accuracy", help="cost against error of the timestep, contact law, size, "
                                         "sampling and continuum grid")
-    a.add_argument("--out", type=output_path, required=True)
+    a.add_argument("--out", type=output_path, required=True, help="output directory of the accuracy study")
     size = a.add_mutually_exclusive_group()
     size.add_argument("--medium", action="store_true",
                       help="every run to a precision target on mu, so each shift is resolved to <= 0.5 %% "
