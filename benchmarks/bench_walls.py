@@ -1,7 +1,7 @@
 """Wall-scene benchmark: what the in-run strip profiles cost.
 
 The strip profiles of the wall scenes (PSG, PF) sample the per-atom stress and each grain's
-contact force every lmpgran.simulate.decks.PROFILE_SAMPLE_EVERY steps (docs/walls.md). This runs the
+contact force every lmpgran.simulate.kinds.PROFILE_SAMPLE_EVERY steps (docs/walls.md). This runs the
 same Table 1 preset with and without them (same start, same steps, raw `lmp -in`,
 alternating, best of ``--repeat``) and prints the ratio.
 
@@ -23,7 +23,7 @@ except ModuleNotFoundError:  # run from a source checkout: python benchmarks/ben
 
 from bench_engine import fresh_copy, time_raw  # noqa: E402
 
-from lmpgran.simulate.decks import PROFILE_SAMPLE_EVERY  # noqa: E402
+from lmpgran.simulate.kinds import PROFILE_SAMPLE_EVERY  # noqa: E402
 from lmpgran.simulate.engine import prepare_run_directory  # noqa: E402
 from lmpgran.scenes.presets import preset  # noqa: E402
 

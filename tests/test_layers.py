@@ -121,7 +121,11 @@ def test_the_package_top_level_stays_small():
 def test_the_base_layers_import_nothing_above_them():
     graph = import_graph()
     assert graph["lmpgran.geometry"] == set()
-    assert graph["lmpgran.scenes"] <= {"lmpgran.errors", "lmpgran.geometry"}
+    # The scene model imports only the kernel's checks and numbers (and its own modules).
+    kernel = {"lmpgran.errors", "lmpgran.checks", "lmpgran.geometry", "lmpgran.identity"}
+    for module in (m for m in graph if m == "lmpgran.scenes" or m.startswith("lmpgran.scenes.")):
+        assert {t for t in graph[module] if not t.startswith("lmpgran.scenes")} <= kernel, module
+    assert graph["lmpgran.checks"] == {"lmpgran.errors"}
     assert graph["lmpgran.identity"] == set()
 
 

@@ -35,8 +35,7 @@ def test_shear_rate_from_inertial_number():
     assert s.shear_rate_value == pytest.approx(0.01 * 2.0)  # I sqrt(P/rho)/d
     assert s.inertial_number_value == pytest.approx(0.01)
     assert PlaneShear(shear_rate=0.05).inertial_number_value == pytest.approx(0.05)
-    with pytest.deprecated_call(match="shear_rate_value"):
-        assert s.rate == s.shear_rate_value  # the old name, kept for one release
+    assert not hasattr(s, "rate")  # the old name is gone: the package was never released
 
 
 BAD = [

@@ -94,7 +94,7 @@ class InSitu:
 
     def __init__(self, scene, rundir: RunDir, rank0: bool):
         self.scene = scene
-        self.every = getattr(scene, "analysis_every", None)
+        self.every = scene.analysis_every
         self.rundir = rundir
         self.rank0 = rank0
         self.pending: dict[str, list[dict]] = {table: [] for table in INSITU_TABLES}

@@ -9,7 +9,9 @@ import os
 import time
 from pathlib import Path
 
+from ..checks import integer_text, positive_text
 from ..simulate.decks import render_deck
+from ..simulate.kinds import scene_kind
 from ..simulate.engine import CHECKPOINT_SECONDS, extend, resume, run
 from ..identity import scene_key
 from ..errors import InputError
@@ -93,26 +95,14 @@ def scene_from_args(args) -> Scene:
 def default_run_directory(scene: Scene) -> Path:
     """runs/<kind>-<state point>-<hash of all parameters>: one directory per scene.
 
-    The state point is I and N for plane shear, H for the wall flows.
+    The state point is the kind's label: I and N for plane shear, H for the wall flows.
     """
-    digest = scene_key(scene, length=8)
-    if isinstance(scene, PlaneShear):
-        return Path("runs") / f"{scene.kind}-I{scene.inertial_number_value:g}-N{scene.grains}-{digest}"
-    return Path("runs") / f"{scene.kind}-H{scene.height:g}-{digest}"
+    return Path("runs") / f"{scene.kind}-{scene_kind(scene).label(scene)}-{scene_key(scene, length=8)}"
 
 
 def describe(scene: Scene) -> str:
     """One line saying what will run."""
-    if isinstance(scene, PlaneShear):
-        length = (f"strain {scene.strain:g}" if scene.target_error is None else
-                  f"to mu within {100 * scene.target_error:g}% (strain {scene.strain:g} first, "
-                  f"at most {scene.max_strain:g})")
-        return (f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
-                f"{length}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
-    drive = (f"v_w = {scene.wall_velocity:g}, " if scene.wall_velocity is not None else "")
-    return (f"{scene.kind}: H = {scene.height:g}, {scene.flow_grains} grains, {drive}"
-            f"rho g d/P_w = {scene.gravity_number:g}, time {scene.time:g}, "
-            f"dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
+    return scene_kind(scene).describe(scene)
 
 
 def register(subparsers) -> None:
@@ -166,17 +156,11 @@ def _add_run_options(p) -> None:
 
 
 def _checkpoint_seconds(text: str) -> float:
-    seconds = _convert("checkpoint_seconds", text, float)
-    if not (seconds > 0 and seconds < float("inf")):
-        raise InputError(f"--checkpoint-seconds: must be a number > 0, got {text!r}")
-    return seconds
+    return positive_text("--checkpoint-seconds", text)
 
 
 def _ranks(text: str) -> int:
-    ranks = _convert("ranks", text, int)
-    if ranks < 1:
-        raise InputError(f"--ranks: must be an integer >= 1, got {text!r}")
-    return ranks
+    return integer_text("--ranks", text)
 
 
 def _run(args) -> int:

@@ -52,7 +52,7 @@ from ..identity import scene_key
 from .results import RunResult, finish, result_of
 from .precision import lengthened, next_strain
 from ..analysis.profiles import truncate_strips
-from .kinds import recipe_for
+from .kinds import scene_kind
 from ..rundir import (CHECKPOINTS, LOG_FILE, PENDING_CHECKPOINT, RESUME_LOG, ExecutionClock, RunDir, promote,
                      read_json, read_scene, write_json)
 from ..scenes import Scene
@@ -81,7 +81,7 @@ def prepare_run_directory(scene: Scene, workdir: str | Path, *, cache: Path | No
     workdir = rundir.path
     refuse_existing_run(workdir)
     with rundir.created():
-        key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
+        key = scene_kind(scene).write_start(scene, rundir.packing, cache=cache)
         rundir.deck.write_text(render_deck(scene).text)
         rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return workdir
@@ -121,7 +121,7 @@ def latest_checkpoint(workdir: Path, *, warn: bool = False) -> tuple[str, int] |
     """
     rundir = RunDir(workdir)
     scene = read_scene(workdir)
-    identity = {"scene_key": scene_key(scene), "atoms": recipe_for(scene).atoms(scene)}
+    identity = {"scene_key": scene_key(scene), "atoms": scene_kind(scene).atoms(scene)}
     found, faults = [], {}
     for path in rundir.checkpoints():
         fault = rundir.checkpoint_fault(path, **identity)
@@ -346,7 +346,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
     chunk_units = progress_units
     # A run to a precision may grow up to its cap: fix deform sets the end of its erate tilt
     # from the stop at setup, so the stop is the cap throughout (the rate stays exact).
-    last_possible = max(total, getattr(scene, "max_steps", total))
+    last_possible = max(total, scene.max_steps)
     consensus = _Consensus(lmp)
     bar = _progress_bar(scene, start, enabled=progress and rank0)
     started = last_checkpoint = last_health = time.perf_counter()
@@ -373,7 +373,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
             _quick_check(lmp, scene, natoms)
             insitu.sample(lmp, step)
             final = step == last_whole > start
-            if step >= total and getattr(scene, "target_error", None) is not None:
+            if step >= total and scene.target_error is not None:
                 scene, total = _lengthen_to_precision(scene, consensus, checkpoints.workdir, rank0)
                 if bar is not None:
                     bar.total = scene.progress_per_step * scene.steps
@@ -411,7 +411,7 @@ def _run_chunks(lmp, scene: Scene, total: int, checkpoints: _Checkpoints, *, ran
                 bar.update(scene.progress_per_step * step - bar.n)
             if stopping and checkpoint:
                 raise RunStopped(
-                    f"{STOP_SIGNAL.name} received: stopped at {recipe_for(scene).progress_name} "
+                    f"{STOP_SIGNAL.name} received: stopped at {scene_kind(scene).progress_name} "
                     f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
                     f"{checkpoints.latest}; continue with: lmpgran run --resume {checkpoints.workdir}")
     wall = time.perf_counter() - started
@@ -440,7 +440,7 @@ def _lengthen_to_precision(scene: Scene, consensus: _Consensus, workdir: Path, r
     rank runs past the old one, so a resume after a kill knows it), and its last step."""
     longer = None
     if rank0:
-        strain = next_strain(scene, read_thermo(RunDir(workdir).thermo, recipe_for(scene).thermo_columns))
+        strain = next_strain(scene, read_thermo(RunDir(workdir).thermo, scene_kind(scene).thermo_columns))
         longer = None if strain is None else dataclasses.replace(scene, strain=strain)
         if longer is not None and longer.steps <= scene.steps:
             longer = None  # within a step of the cap
@@ -464,7 +464,7 @@ def _progress_bar(scene: Scene, start_step: int, enabled: bool):
         return None
     from tqdm.auto import tqdm
 
-    name = recipe_for(scene).progress_name
+    name = scene_kind(scene).progress_name
     # The total is where the last step lands (steps are whole, so it may pass the nominal
     # strain or time by a fraction of a step): the bar never runs past it.
     bar = tqdm(total=scene.progress_per_step * scene.steps, unit=name, desc=scene.kind, file=sys.stderr,
@@ -479,7 +479,7 @@ def _quick_check(lmp, scene: Scene, natoms: int) -> None:
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
-    watch = recipe_for(scene).watch_variable
+    watch = scene_kind(scene).watch_variable
     watched = lmp.extract_variable(watch)
     if not math.isfinite(watched):
         raise SimulationError(
@@ -580,10 +580,10 @@ def extend(workdir: str | Path, strain: float | None = None, *, time: float | No
     value = given.pop(field)
     if value is None or any(v is not None for v in given.values()):
         raise InputError(f"{field}: extending a {scene.kind} run needs its new {field} (and only that)")
-    current = getattr(scene, field)
+    current = scene.progress_total
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > current:
         raise InputError(f"{field}: must be a number > the run's {field}={current:g} to extend it, got {value!r}")
-    extra = {"max_strain": max(scene.max_strain, value)} if getattr(scene, "max_strain", None) else {}
+    extra = {"max_strain": max(scene.max_strain, value)} if scene.max_strain else {}
     longer = dataclasses.replace(scene, **{field: value}, **extra)
     return run(longer, workdir, resume=True, progress=progress, ranks=ranks,
                checkpoint_seconds=checkpoint_seconds)

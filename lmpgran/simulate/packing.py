@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..provenance import __version__
-from .decks import PACKING_DT_FRACTION, render_packing_deck
+from .templating import PACKING_DT_FRACTION, render_packing_deck
 from ..errors import InputError, RunStopped, SimulationError
 from ..identity import key as identity_key
 from ..lammps_env import lammps_module

@@ -47,7 +47,7 @@ def steady_mu(scene, thermo: pd.DataFrame) -> tuple[Estimate, float, bool]:
     """mu over the steady window, the strain where that window starts, and whether that
     start was detected (rather than the scene's ``transient_strain``)."""
     mu, strain = thermo["mu"].to_numpy(float), thermo["strain"].to_numpy(float)
-    transient = getattr(scene, "transient_strain", None)
+    transient = scene.transient_strain
     detected = transient is None
     if detected:
         transient = detect_transient(mu, strain).at if len(mu) else 0.0

@@ -26,7 +26,7 @@ from ..errors import InputError, SimulationError
 from .precision import report as precision_report, summary_line
 from ..analysis.profiles import read_profiles
 from ..provenance import environment
-from .kinds import recipe_for
+from .kinds import scene_kind
 from ..rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene, utc_now
 from ..scenes import Scene
 from ..stats import Estimate
@@ -58,7 +58,7 @@ class RunResult:
 
     def summary(self) -> str:
         scene = recorded_scene(self.record["scene"], RUN_RECORD)
-        text = recipe_for(scene).summary(scene, self.steady, self.record)
+        text = scene_kind(scene).summary(scene, self.steady, self.record)
         if self.record.get("precision"):
             text += f"\n{summary_line(self.record['precision'])}, {self.record['core_seconds']:.4g} core-seconds"
         return text
@@ -116,7 +116,7 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
     executed = rundir.execution()
     if executed is None:
         raise InputError(f"workdir: {workdir} has no finished execution to finish")
-    recipe = recipe_for(scene)
+    recipe = scene_kind(scene)
     thermo = read_thermo(rundir.thermo, recipe.thermo_columns)
     steady, reported = recipe.steady_report(scene, thermo, workdir)
     record = {
@@ -141,7 +141,7 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
         **reported,
         "provenance": provenance_record(scene, rundir, executed),
     }
-    if getattr(scene, "target_error", None) is not None:
+    if scene.target_error is not None:
         record["precision"] = precision_report(scene, thermo)
     if rundir.holds_run():
         raise SimulationError(f"{rundir.record_file} appeared while running: two runs share {workdir}")
@@ -158,7 +158,7 @@ def result_of(workdir: str | Path) -> RunResult:
     if record is None:
         raise InputError(f"workdir: {workdir} has no finished run ({RUN_RECORD} missing)")
     steady = {k: Estimate.from_dict(v) for k, v in record["steady"].items()}
-    columns = recipe_for(recorded_scene(record["scene"], str(rundir.record_file))).thermo_columns
+    columns = scene_kind(recorded_scene(record["scene"], str(rundir.record_file))).thermo_columns
     return RunResult(workdir=workdir, thermo=read_thermo(rundir.thermo, columns), steady=steady,
                      record=record, profiles=read_profiles(workdir))
 

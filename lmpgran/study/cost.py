@@ -5,7 +5,7 @@ import math
 import os
 
 from ..errors import InputError
-from ..simulate.kinds import recipe_for
+from ..simulate.kinds import scene_kind
 from .points import Job, Study
 
 #: Atom-steps per second per core for the plane-shear deck (pair granular, 2D, the affine y
@@ -24,13 +24,14 @@ LARGE_ATOMS = 5_000_000
 def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> None:
     """An InputError, with the memory and time a run would take, if ``scene`` is larger than
     LARGE_ATOMS or than this machine's memory, unless ``large``."""
-    atoms = recipe_for(scene).atoms(scene)
+    kind = scene_kind(scene)
+    atoms = kind.atoms_bound(scene)
     memory = atoms * BYTES_PER_ATOM
     physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     if large or (atoms <= LARGE_ATOMS and memory <= physical):
         return
     hours = atoms * scene.steps / rate / 3600.0 / ranks
-    raise InputError(f"grains: {atoms} atoms need about {memory / 1e9:.3g} GB of memory (this machine has "
+    raise InputError(f"{kind.size_field}: {atoms} atoms need about {memory / 1e9:.3g} GB of memory (this machine has "
                      f"{physical / 1e9:.3g} GB) and {hours:.3g} h on {ranks} rank(s) at {rate:.2g} atom-steps/s "
                      f"per core; above {LARGE_ATOMS} atoms, pass --large to run it anyway")
 
@@ -39,8 +40,8 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
     to a precision: its ``max_strain``, the most it may run)."""
     scene = job.scene
-    atoms = recipe_for(scene).atoms(scene)
-    steps = scene.steps_for(scene.max_strain) if getattr(scene, "target_error", None) else scene.steps
+    atoms = scene_kind(scene).atoms(scene)
+    steps = scene.max_steps
     atom_steps = atoms * steps
     out = {"label": job.label, "grains": atoms, "steps": steps,
            "atom_steps": atom_steps, "core_hours": atom_steps / rate / 3600.0}

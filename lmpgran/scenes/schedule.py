@@ -1,0 +1,191 @@
+"""The run schedule that every scene kind shares, and the table of scene classes by ``kind``.
+
+A scene's run is measured in one length, its ``length_field``: a shear strain for plane shear,
+a time for the wall flows. Every output interval is a field named ``<output>_<length_field>``
+(``thermo_strain``, ``dump_time``, ...), converted here into steps of the scene's timestep, so
+that each kind writes only how far one step goes (``progress_per_step``).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from ..checks import integer, number, require
+from ..errors import InputError
+from .material import Material, Numerics
+
+#: Steps of the smallest pair's binary collision that a timestep may not go below.
+MIN_STEPS_PER_COLLISION = 10.0
+#: With ``allow_unstable=True`` (tests of the health watch only) a timestep may reach one
+#: collision time, far past what integrates a contact stably.
+UNSTABLE_DT_FRACTION = 1.0
+#: Scene fields that a scene file or CLI flag may not set.
+PRIVATE_FIELDS = ("allow_unstable",)
+#: LAMMPS's limit on a step count or interval, and on atom IDs (its 32-bit integers).
+LAMMPS_INT_MAX = 2**31 - 1
+#: A confining pressure over E at which overlaps reach a tenth of a diameter: no longer the
+#: rigid-grain limit that the paper's P/E = 1e-3 stands for.
+MAX_PRESSURE_OVER_MODULUS = 0.1
+#: Fields left out of a scene's dict while unset, so that scenes without them keep their hashes.
+_UNSET_OMITTED = ("contact_strain", "analysis_strain", "analysis_grains", "target_error", "max_strain")
+
+#: Scene classes by their ``kind``: what a scene file's ``kind`` picks (see register_scene).
+SCENES: dict[str, type] = {}
+
+
+def register_scene(cls: type) -> type:
+    """Class decorator: make ``cls`` the scene of its ``kind`` in scene files and records."""
+    if cls.kind in SCENES and SCENES[cls.kind] is not cls:
+        raise ValueError(f"scene kind {cls.kind!r} is already {SCENES[cls.kind].__name__}")
+    SCENES[cls.kind] = cls
+    return cls
+
+
+def check_pressure(name: str, pressure: float, material: Material) -> None:
+    """A confining pressure far below the grains' stiffness (rigid grains)."""
+    limit = MAX_PRESSURE_OVER_MODULUS * material.youngs_modulus
+    require(name, pressure, pressure <= limit,
+            f"<= {limit:g} ({MAX_PRESSURE_OVER_MODULUS:g} E at material.youngs_modulus = "
+            f"{material.youngs_modulus:g}: beyond it grains overlap like soft ones)")
+
+
+class Schedule:
+    """What every scene has beyond its own fields: the timestep, steps and output intervals.
+
+    A subclass is a frozen dataclass with ``kind``, ``length_field``, the fields ``seed``,
+    ``dt_fraction``, ``material``, ``numerics`` and ``allow_unstable``, the interval fields of
+    its outputs, and ``progress_per_step``. The class attributes below are the optional
+    capabilities of lmpgran.scenes.Scene, off unless a kind declares them as fields.
+    """
+
+    kind: str
+    length_field: str
+    target_error = None
+    max_strain = None
+    transient_strain = None
+    analysis_grains = None
+    lees_edwards = None
+    #: Gravity per unit mass is ``gravity`` along ``gravity_direction`` (x, y).
+    gravity = 0.0
+    gravity_direction = (0, 0)
+
+    @property
+    def progress_per_step(self) -> float:
+        raise NotImplementedError
+
+    @property
+    def progress_total(self) -> float:
+        """The run's length, in its ``length_field``'s unit."""
+        return getattr(self, self.length_field)
+
+    def interval(self, output: str) -> float | None:
+        """The length between two ``output`` rows or frames (None: the scene has no such output)."""
+        return getattr(self, f"{output}_{self.length_field}", None)
+
+    @property
+    def gravity_vector(self) -> tuple[float, float]:
+        """The body force per unit mass on the flowing grains, (g_x, g_y)."""
+        dx, dy = self.gravity_direction
+        return self.gravity * dx, self.gravity * dy
+
+    @property
+    def collision_time(self) -> float:
+        """Binary collision time of the smallest pair at this material."""
+        return self.material.smallest_collision_time
+
+    @property
+    def timestep(self) -> float:
+        return self.dt_fraction * self.collision_time
+
+    def steps_for(self, length: float) -> int:
+        return max(1, round(length / self.progress_per_step))
+
+    @property
+    def steps(self) -> int:
+        return self.steps_for(self.progress_total)
+
+    @property
+    def max_steps(self) -> int:
+        """The most steps a run to a precision may take (its ``steps`` otherwise)."""
+        return self.steps if self.max_strain is None else self.steps_for(self.max_strain)
+
+    def _every(self, output: str) -> int | None:
+        length = self.interval(output)
+        return None if length is None else self.steps_for(length)
+
+    @property
+    def thermo_every(self) -> int:
+        # A multiple of 10 so that the in-interval average samples every 10 steps.
+        return max(10, 10 * round(self._every("thermo") / 10))
+
+    @property
+    def dump_every(self) -> int | None:
+        return self._every("dump")
+
+    @property
+    def contact_every(self) -> int | None:
+        return self._every("contact")
+
+    @property
+    def analysis_every(self) -> int | None:
+        """Steps between in-situ analyses: the same steps as a dump of the same length."""
+        return self._every("analysis")
+
+    @property
+    def profile_every(self) -> int | None:
+        # Whole thermo intervals, so profile blocks and thermo rows share their ends.
+        steps = self._every("profile")
+        return None if steps is None else self.thermo_every * max(1, round(steps / self.thermo_every))
+
+    @property
+    def output_every(self) -> int:
+        """Steps between the ends of every averaged output (profile blocks, thermo rows):
+        checkpoints fall on its multiples, so a resumed run continues without a gap."""
+        return self.profile_every or self.thermo_every
+
+    @property
+    def checkpoint_every(self) -> int:
+        unit = self.output_every
+        return unit * max(1, round(self._every("checkpoint") / unit))
+
+    def to_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        if not self.allow_unstable:
+            del out["allow_unstable"]  # absent unless set, so ordinary scenes keep their hashes
+        for name in _UNSET_OMITTED:
+            if out.get(name, 0) is None:
+                del out[name]
+        if self.numerics == Numerics():
+            del out["numerics"]  # likewise: the default deck settings keep every scene's hash
+        out["kind"] = self.kind
+        return out
+
+    # Checks that every kind makes the same way (called from its __post_init__).
+    def _check_numerics(self) -> None:
+        if not isinstance(self.numerics, Numerics):
+            raise InputError(f"numerics: expected lmpgran.Numerics, got {type(self.numerics).__name__}")
+
+    def _check_run_settings(self) -> None:
+        """The seed, timestep and material."""
+        integer("seed", self.seed, 1)
+        f = number("dt_fraction", self.dt_fraction)
+        if self.allow_unstable is True:
+            require("dt_fraction", self.dt_fraction, 0 < f <= UNSTABLE_DT_FRACTION,
+                    f"in (0, {UNSTABLE_DT_FRACTION:g}] of the collision time")
+        else:
+            fmax = 1.0 / MIN_STEPS_PER_COLLISION
+            require("dt_fraction", self.dt_fraction, 0 < f <= fmax,
+                    f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
+        if not isinstance(self.material, Material):
+            raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
+
+    def _check_step_limit(self, length_name: str, length: float) -> None:
+        steps = self.steps_for(length)
+        if steps > LAMMPS_INT_MAX:
+            raise InputError(f"{length_name}: {length:g} needs {steps} steps, above LAMMPS's 2^31")
+        # Every output interval is a LAMMPS integer too (thermo_strain -> thermo_every, ...).
+        intervals = {"thermo": self.thermo_every, "dump": self.dump_every, "profile": self.profile_every,
+                     "contact": self.contact_every, "checkpoint": self.checkpoint_every}
+        for output, every in intervals.items():
+            if every is not None and every > LAMMPS_INT_MAX:
+                raise InputError(f"{output}_{length_name}: {self.interval(output):g} is {every} steps, above "
+                                 "LAMMPS's 2^31; give an interval shorter than the run")
