@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 import time
-import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -23,6 +22,7 @@ import pandas as pd
 from ..provenance import __version__
 from ..errors import InputError
 from ..rundir import RUN_RECORD, RunDir, write_text
+from ..simulate.kinds import scene_kind
 from ..simulate.results import steady_frames, transient_strain
 from ..study.cost import ATOM_STEPS_PER_CORE_SECOND
 
@@ -241,18 +241,14 @@ def case_of(job) -> str:
 
 
 def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: bool = True,
-              accuracy: bool = True, progress: bool = True, jobs: int | None = None,
-              studies=None) -> Path:
+              accuracy: bool = True, progress: bool = True, studies=None) -> Path:
     """Run (or collect) everything behind the paper's results; write ``out/report.md``.
 
-    ``workers`` local runs go at once; ``jobs`` is its deprecated name (removed in the next release).
+    ``workers`` local runs go at once.
     ``studies`` (loaded studies, e.g. a submission's manifest) replace the plan's study files;
     the report is then built from their finished jobs in place. Rerunning skips the finished
     runs and resumes the killed ones, so a plan may run in pieces.
     """
-    if jobs is not None:
-        warnings.warn("reproduce(jobs=...) is deprecated; use workers=", DeprecationWarning, stacklevel=2)
-        workers = jobs
     from ..analysis import figures as analysis_figures
     from ..analysis.clusters import fit_length_scaling, fit_size_distribution
     from ..continuum import fit_local
@@ -275,10 +271,10 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
         fig1 = next((result_of(j.directory) for j in jobs_done if case_of(j) == plan.profile_case), None)
         if fig1 is None:
             raise InputError(f"study: no finished {plan.profile_case!r} job for Fig. 1")
-    plane = [j for j in jobs_done if j.scene.kind == "plane-shear"]
+    plane = [j for j in jobs_done if scene_kind(j.scene).homogeneous]
     rheology_dirs = [j.directory for j in plane if case_of(j) == plan.rheology_case]
     shear_dirs = [j.directory for j in plane if case_of(j) == plan.cluster_case]
-    wall_dirs = [(j.label, j.directory) for j in jobs_done if j.scene.kind != "plane-shear"]
+    wall_dirs = [(j.label, j.directory) for j in jobs_done if not scene_kind(j.scene).homogeneous]
     lines = [f"# lmpgran reproduction of Kharel & Rognon ({plan.name})", "",
              f"lmpgran {__version__}. Every number below was measured from the runs of "
              + ", ".join(f"study {s.name} ({_where(s.root, out)})" for s in studies) + ".", "",
@@ -316,7 +312,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     comparisons = wall_comparisons(wall_dirs, fitted_law)
     lines += section_walls(comparisons, figures, model_figures)
     lines += section_calibration(comparisons, fitted_law)
-    heights = {j.label: j.scene.height for j in jobs_done if j.scene.kind != "plane-shear"}
+    heights = {j.label: j.scene.height for j in jobs_done if not scene_kind(j.scene).homogeneous}
     lines += section_xi_over_ell(comparisons, heights)
 
     # The numbers table, and the verdict on each of the paper's claims.

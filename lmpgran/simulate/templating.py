@@ -9,6 +9,7 @@ import math
 import numbers
 import re
 from importlib import resources
+from pathlib import Path
 
 import jinja2
 
@@ -51,6 +52,10 @@ def safe_file_name(name: str, what: str = "file name") -> str:
 
 
 def _template_source(name: str) -> str:
+    # A kind defined outside lmpgran names its template by absolute path (names come from code,
+    # never from a scene file); its includes (_contacts.j2, ...) are lmpgran's.
+    if Path(name).is_absolute():
+        return Path(name).read_text()
     return resources.files("lmpgran.templates").joinpath(name).read_text()
 
 

@@ -106,7 +106,7 @@ def _run_launched(job: Job, *, lammps_cmd: str | None, launcher: str | None, cac
     """Run the job through an external command, then write its run.json like the engine does."""
     rundir = job.rundir
     workdir = rundir.path
-    if lammps_cmd and getattr(job.scene, "target_error", None) is not None:
+    if lammps_cmd and job.scene.target_error is not None:
         raise InputError(f"target_error: job {job.label!r} runs to a precision, which needs lmpgran's "
                          f"runner (in-process or --launcher), not --lammps-cmd")
     if not rundir.scene_file.exists():

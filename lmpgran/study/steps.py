@@ -32,10 +32,11 @@ def cluster_length(job: Job) -> dict:
     """
     from ..analysis.clusters import JammedClusters, mean_length_estimate
     from ..rundir.dumps import load
+    from ..simulate.kinds import scene_kind
     from ..simulate.results import steady_frames
 
     scene = job.scene
-    if scene.kind != "plane-shear":
+    if not scene_kind(scene).homogeneous:
         return {}
     if scene.dump_every is None:
         raise InputError(f"job {job.label!r}: the clusters step needs snapshots; set dump_strain")
@@ -55,8 +56,9 @@ def model_errors(job: Job) -> dict:
     """
     from ..continuum.compare import compare
     from ..analysis.profiles import read_profiles
+    from ..simulate.kinds import scene_kind
 
-    if job.scene.kind == "plane-shear":
+    if scene_kind(job.scene).homogeneous:
         return {}
     profile = read_profiles(job.directory)
     if profile is None:
