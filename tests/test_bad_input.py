@@ -166,6 +166,20 @@ MORE_CASES = [
     ("material-not-a-table", {"s.toml": "material = 3\n"}, ["run", "in/s.toml"], "material", {}),
     ("pressure-negative", {"s.toml": "pressure = -1.0\n"}, ["run", "in/s.toml"], "pressure", {}),
     ("psg-time-1e20", {"s.toml": 'kind = "psg"\ncheckpoint_time = 1e20\n'}, ["run", "in/s.toml"], "checkpoint_time", {}),
+    # hostile numbers (issue 25): refused before anything is allocated, blamed on their own field
+    ("walls-height-1e5", {"s.toml": 'kind = "pf"\nheight = 1e5\n'}, ["run", "in/s.toml"], "height: must be <=", {}),
+    ("walls-height-1e7", {"s.toml": 'kind = "psg"\nheight = 1e7\n'}, ["deck", "in/s.toml", "--stdout"],
+     "height: must be <=", {}),
+    ("walls-pressure-1e300", {"s.toml": 'kind = "psg"\nwall_pressure = 1e300\n'}, ["run", "in/s.toml"],
+     "wall_pressure: must be <=", {}),
+    ("shear-rate-1e300", {}, [*RUN, "--shear-rate", "1e300"], "shear_rate: 1e+300", {}),
+    ("pressure-1e300", {}, [*RUN, "--pressure", "1e300"], "pressure: must be <=", {}),
+    ("pressure-1e300-file", {"s.toml": "pressure = 1e300\ninertial_number = 0.01\n"}, ["run", "in/s.toml"],
+     "pressure: must be <=", {}),
+    ("scene-empty", {"s.toml": ""}, ["run", "in/s.toml"], "sets no parameters", {}),
+    ("scene-blank", {"s.toml": "  \n\n\t\n"}, ["run", "in/s.toml"], "sets no parameters", {}),
+    ("scene-comments-only", {"s.toml": "# a scene\n# grains = 300\n"}, ["deck", "in/s.toml", "--stdout"],
+     "sets no parameters", {}),
     # values of run flags
     ("grains-flag-20-digits", {}, [*RUN, "--grains", "12345678901234567890"], "grains", {}),
     ("grains-size-check", {}, [*RUN, "--grains", "1000000000"], "--large", {}),
@@ -272,4 +286,23 @@ def test_the_catalogue_holds_every_class_of_issue_12():
 
 
 #: The whole catalogue, as the README's reliability section counts it.
-CATALOGUE_SIZE = 125
+CATALOGUE_SIZE = 134
+
+
+@pytest.mark.parametrize("kind", ["psg", "pf"])
+@pytest.mark.parametrize("height", [1e5, 1e7])
+def test_a_huge_wall_scene_is_refused_at_once(kind, height):
+    """The size check of walls, as of plane shear's grains: before any start is allocated."""
+    import time
+    import tracemalloc
+
+    from lmpgran.errors import InputError
+    from lmpgran.scenes import scene_from_dict
+
+    tracemalloc.start()
+    started = time.perf_counter()
+    with pytest.raises(InputError, match=r"^height: must be <= \d+ .*atom IDs"):
+        scene_from_dict({"kind": kind, "height": height})
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert time.perf_counter() - started < 1.0 and peak < 10**6

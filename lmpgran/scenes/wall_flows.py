@@ -79,9 +79,10 @@ class WallFlow(Schedule):
         positive("record_strain", self.record_strain)
         self._check_run_settings()
         # The same size check as plane shear's grains, before a start is allocated.
-        most = math.sqrt(LAMMPS_INT_MAX * mean_disc_area(self.material.polydispersity) / LAYER_SOLID_FRACTION)
+        most = math.floor(math.sqrt(LAMMPS_INT_MAX * mean_disc_area(self.material.polydispersity)
+                                    / LAYER_SOLID_FRACTION))
         require("height", self.height, h <= most,
-                f"<= {most:.6g} (its flowing grains must fit LAMMPS's 32-bit atom IDs)")
+                f"<= {most} (its flowing grains must fit LAMMPS's 32-bit atom IDs)")
         check_pressure("wall_pressure", self.wall_pressure, self.material)
         if self.wall_speed * self.timestep > MAX_WALL_STEP:
             raise InputError(f"wall_velocity: {self.wall_velocity:g} moves the wall more than "
