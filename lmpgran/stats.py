@@ -140,11 +140,6 @@ def ratio_estimate(numerator, denominator, *, warn: bool = True, name: str = "ra
     return Estimate(ratio, linear.error, linear.inefficiency, linear.n_eff)
 
 
-def estimate_columns(table, columns, *, warn: bool = True) -> dict[str, Estimate]:
-    """One :func:`estimate` per column of a table (rows are samples in time)."""
-    return {c: estimate(np.asarray(table[c]), warn=warn, name=c) for c in columns}
-
-
 def mean_over_time(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-column time means of a (frames, n) array with correlated errors and n_eff.
 

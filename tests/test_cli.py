@@ -36,13 +36,12 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, names):
     assert list(tmp_path.iterdir()) == []  # no run directory, no LAMMPS log
 
 
-def test_old_option_names_still_work_with_a_note(tmp_path):
-    # --np is the deprecated spelling of --ranks: same value, one line that says so.
-    out = lmpgran("run", "plane-shear", "--np", "0", cwd=tmp_path)
-    lines = out.stderr.strip().splitlines()
-    assert out.returncode == 2 and len(lines) == 2
-    assert lines[0].startswith("lmpgran: note: --np is deprecated") and "use --ranks" in lines[0]
-    assert lines[1].startswith("lmpgran: error: --ranks")
+@pytest.mark.parametrize("args", [["run", "plane-shear", "--np", "2"], ["study", "run", "s.toml", "--local", "--jobs", "2"],
+                                  ["study", "submit", "s.toml", "--ntasks", "2"]])
+def test_the_old_option_names_are_gone(tmp_path, args):
+    # The package was never released: --np, --jobs and --ntasks had no users to keep.
+    out = lmpgran(*args, cwd=tmp_path)
+    assert out.returncode == 2 and "unrecognized arguments" in out.stderr and "deprecated" not in out.stderr
 
 
 def test_scene_file_with_unknown_key(tmp_path):

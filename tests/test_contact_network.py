@@ -16,7 +16,7 @@ from lmpgran.analysis.contacts import (
     network,
     non_rattlers,
 )
-from lmpgran.simulate.decks import CONTACT_COLUMNS, contact_commands, contact_dump_commands, render_deck
+from lmpgran.simulate.decks import CONTACT_COLUMNS, contact_dump_commands, render_deck
 from lmpgran.rundir import CONTACT_DUMP
 from lmpgran.simulate.engine import resume, run
 from lmpgran.errors import InputError
@@ -26,7 +26,7 @@ from lmpgran.scenes import Material, PlaneShear
 from lmpgran.stats import estimate
 
 from _dumps import frame_text
-from _lammps import disc_box
+from _lammps import contact_commands, disc_box
 
 #: Lattice spacing of unit discs: every nearest pair overlaps by 0.01 d.
 SPACING = 0.99

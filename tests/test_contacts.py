@@ -4,11 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from lmpgran.simulate.decks import contact_commands
 from lmpgran.lammps_env import lammps_module
 from lmpgran.scenes import Material
 
-from _lammps import disc_box
+from _lammps import contact_commands, disc_box
 
 pytestmark = pytest.mark.lammps
 

@@ -127,9 +127,9 @@ def test_bad_free_text_is_refused(study, tmp_path, field, value):
     ({"scheduler": "lsf"}, "--scheduler"),
     ({"time": "1h"}, "--time"),
     ({"time": "10:75:00"}, "--time"),
-    ({"ranks": 0}, "--ranks"),
-    ({"nodes": -1}, "--nodes"),
-    ({"max_parallel": 0}, "--max-parallel"),
+    ({"ranks": 0}, "ranks: must be"),
+    ({"nodes": -1}, "nodes: must be"),
+    ({"max_parallel": 0}, "max_parallel: must be"),
     ({"lammps_cmd": "lmp", "launcher": "srun"}, "not both"),
     ({"scheduler": "pbs", "ranks": 2}, "--launcher"),
 ])

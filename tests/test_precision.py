@@ -13,13 +13,15 @@ import pytest
 
 import lmpgran
 from lmpgran import stats
-from lmpgran.simulate.engine import checkpoint_step, extend, latest_checkpoint, run
+from lmpgran.simulate.engine import extend, latest_checkpoint, run
 from lmpgran.errors import InputError
 from lmpgran.identity import scene_key
 from lmpgran.simulate.packing import packing_key
 from lmpgran.simulate.precision import lengthened, next_strain
 from lmpgran.scenes import Material, PlaneShear, Poiseuille
 from lmpgran.rundir.thermo import read_thermo
+
+from _lammps import checkpoint_step
 
 #: A wide size distribution (+-40%): mu decorrelates within a few thermo rows (g ~ 1.5), so a
 #: 300-grain run reaches 2% within a strain of a few.

@@ -14,7 +14,6 @@ import lmpgran
 from lmpgran import health
 from lmpgran.simulate.decks import render_deck
 from lmpgran.simulate.engine import (
-    checkpoint_step,
     execute,
     latest_checkpoint,
     prepare_run_directory,
@@ -26,6 +25,8 @@ from lmpgran.errors import STOPPED_STATUS, InputError, LammpsError, SimulationEr
 from lmpgran.rundir.dumps import load, unwrapped_positions
 from lmpgran.scenes import Material, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
 from lmpgran.rundir.thermo import read_thermo
+
+from _lammps import checkpoint_step
 
 pytestmark = pytest.mark.lammps
 

@@ -38,6 +38,7 @@ import pandas as pd
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.mdamath import triclinic_vectors
 
+from ..checks import integer
 from ..errors import InputError
 from ..rundir.dumps import CONTACT_COLUMNS, POSITIONS, LocalDump, read_local_dump
 from ..stats import estimate, mean_over_time
@@ -194,9 +195,7 @@ class ContactNetwork(AnalysisBase):
         if absent:
             raise InputError(f"contacts: {self._contacts.path} has no column(s) {', '.join(absent)} "
                              f"(found: {' '.join(self._contacts.columns)}); pass columns={{role: name}}")
-        if isinstance(min_contacts, bool) or not isinstance(min_contacts, int) or min_contacts < 1:
-            raise InputError(f"min_contacts: must be an integer >= 1, got {min_contacts!r}")
-        self.min_contacts = min_contacts
+        self.min_contacts = integer("min_contacts", min_contacts)
         self.strips = None
         if width is not None:
             if not np.isfinite(width) or width <= 0:

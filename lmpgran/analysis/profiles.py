@@ -200,12 +200,6 @@ def strip_stresses(scene, fine: pd.DataFrame) -> dict[str, np.ndarray]:
     return out
 
 
-def _per_block(inside: pd.DataFrame, column: str, bins: int) -> np.ndarray:
-    """A (blocks, bins) array of one per-bin column, bins numbered 1..bins (missing ones 0)."""
-    table = inside.pivot_table(index="step", columns="bin", values=column, aggfunc="first")
-    return table.reindex(columns=np.arange(1, bins + 1), fill_value=0.0).fillna(0.0).to_numpy()
-
-
 def _with_errors(out: pd.DataFrame, name: str, series: np.ndarray, value=None) -> None:
     """Columns ``name`` and ``name_err``: per-strip time means of a (blocks, strips) series,
     with the correlated error of each strip's own series (:func:`lmpgran.stats.mean_over_time`).

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from MDAnalysis.analysis.results import ResultsGroup
 
+from ..checks import integer
 from ..errors import InputError
 from ..geometry import area_below
 from ..stats import mean_over_time
@@ -112,9 +113,8 @@ class StripProfiles(TriangulatedAnalysis):
     def __init__(self, atomgroup, width=0.5, shear_rate=None, strips=None, **kwargs):
         if not np.isfinite(width) or width < 0.4:
             raise InputError(f"width: strips must be at least 0.4 d wide, got {width!r}")
-        if strips is not None and (isinstance(strips, bool) or not isinstance(strips, (int, np.integer))
-                                   or strips < 1):
-            raise InputError(f"strips: must be an integer >= 1, got {strips!r}")
+        if strips is not None:
+            integer("strips", strips)
         super().__init__(atomgroup, shear_rate, **kwargs)
         self.width = float(width)
         ts = atomgroup.universe.trajectory.ts

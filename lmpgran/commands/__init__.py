@@ -2,30 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import math
-import sys
 from pathlib import Path
 
-
-class _Deprecated(argparse.Action):
-    """An old spelling of an option: it sets the new option's value and says so in one line."""
-
-    def __init__(self, option_strings, dest, *, new: str, **kwargs):
-        self.new = new
-        super().__init__(option_strings, dest, default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"lmpgran: note: {option_string} is deprecated and will be removed in the next release; "
-              f"use {self.new}", file=sys.stderr)
-        setattr(namespace, self.dest, values)
-
-
-def add_option(parser, name: str, *, old: str | None = None, **kwargs) -> None:
-    """``parser.add_argument(name, ...)``, and ``old`` as its deprecated alias (kept one release)."""
-    action = parser.add_argument(name, **kwargs)
-    if old is not None:
-        parser.add_argument(old, dest=action.dest, action=_Deprecated, new=name, type=kwargs.get("type"),
-                            metavar=kwargs.get("metavar"))
+from ..checks import integer_text, positive_text
+from ..errors import InputError
 
 
 def output_path(text: str) -> Path:
@@ -35,33 +15,26 @@ def output_path(text: str) -> Path:
     return Path(text)
 
 
-def positive_number(text: str) -> float:
-    """A flag's value that must be a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
+def _flag_type(check):
+    """An argparse ``type`` from a lmpgran.checks text check (argparse names the flag itself)."""
+    def convert(text: str):
+        try:
+            return check("value", text)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
+    return convert
 
 
-def positive_integer(text: str) -> int:
-    """A flag's value that must be an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+#: A flag's value that must be a finite number > 0, or an integer >= 1.
+positive_number = _flag_type(positive_text)
+positive_integer = _flag_type(integer_text)
 
 
 def add_ranks(parser, help: str = "MPI ranks per run (runs under mpirun)", **kwargs) -> None:
-    """``--ranks`` (MPI ranks), with ``--np`` as its deprecated alias."""
-    add_option(parser, "--ranks", old="--np", metavar="R", help=help, **{"default": "1", **kwargs})
+    """``--ranks``: MPI ranks."""
+    parser.add_argument("--ranks", metavar="R", help=help, **{"default": "1", **kwargs})
 
 
 def add_workers(parser, help: str, **kwargs) -> None:
-    """``--workers`` (parallel worker processes), with ``--jobs`` as its deprecated alias."""
-    add_option(parser, "--workers", old="--jobs", metavar="K", help=help, **kwargs)
+    """``--workers``: parallel worker processes."""
+    parser.add_argument("--workers", metavar="K", help=help, **kwargs)

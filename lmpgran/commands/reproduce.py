@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..checks import integer_text
 from ..errors import InputError
 from . import add_ranks, add_workers, output_path
 
@@ -43,13 +44,7 @@ def register(subparsers) -> None:
 
 
 def _count(flag: str, text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise InputError(f"--{flag}: must be an integer >= 1, got {text!r}")
-    return value
+    return integer_text(f"--{flag}", text)
 
 
 def _reproduce(args) -> int:

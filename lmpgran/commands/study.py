@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from . import add_option, add_ranks, add_workers, output_path, positive_integer, positive_number
+from ..checks import integer
+from . import add_ranks, add_workers, output_path, positive_integer, positive_number
 
 
 def register(subparsers) -> None:
@@ -41,8 +41,8 @@ def register(subparsers) -> None:
     s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
                                   "(default: twice the estimate of the longest job)")
     s.add_argument("--nodes", type=positive_integer)
-    add_option(s, "--ranks", old="--ntasks", type=int, metavar="R",
-               help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
+    s.add_argument("--ranks", type=int, metavar="R",
+                   help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
     s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
                    help="module to load in every job (repeatable)")
     s.add_argument("--lammps-cmd", metavar="CMD",
@@ -169,8 +169,7 @@ def _analyze(args) -> int:
 def _estimate(args) -> int:
     from ..study import ATOM_STEPS_PER_CORE_SECOND, estimate
 
-    if args.cores < 1:
-        raise InputError(f"--cores: must be an integer >= 1, got {args.cores}")
+    integer("--cores", args.cores)
     rate = args.rate or ATOM_STEPS_PER_CORE_SECOND
     study = _open(args)
     table = estimate(study, rate)

@@ -45,6 +45,7 @@ from pathlib import Path
 from . import health
 from . import processes as lifeline
 from .decks import render_deck
+from ..checks import integer
 from ..errors import STOPPED_STATUS, InputError, LammpsError, RunStopped, SimulationError
 from ..analysis.insitu import InSitu, truncate_insitu
 from ..lammps_env import child_environment, find_mpi_library, lammps_module, mpirun_executable
@@ -97,19 +98,6 @@ def refuse_existing_run(workdir: str | Path) -> None:
     if rundir.checkpoints():
         raise InputError(f"workdir: {rundir.path} holds an unfinished run; continue it with "
                          f"'lmpgran run --resume {rundir.path}', or use a new directory")
-
-
-def checkpoint_step(path: Path) -> int | None:
-    """The timestep stored in a restart file, or None if it cannot be read."""
-    lammps = lammps_module()
-    lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-    try:
-        lmp.command(f"read_restart {path}")
-        return int(lmp.extract_global("ntimestep"))
-    except Exception:  # a checkpoint that cannot be read is simply not usable
-        return None
-    finally:
-        lmp.close()
 
 
 def latest_checkpoint(workdir: Path, *, warn: bool = False) -> tuple[str, int] | None:
@@ -500,8 +488,7 @@ def run(scene: Scene, workdir: str | Path, *, resume: bool = False, progress: bo
     The run holds its directory's lock throughout (:meth:`RunDir.lock`): a directory in use by
     another process is an InputError.
     """
-    if not isinstance(ranks, int) or isinstance(ranks, bool) or ranks < 1:
-        raise InputError(f"ranks: must be an integer >= 1, got {ranks!r}")
+    integer("ranks", ranks)
     _check_seconds(checkpoint_seconds)
     rundir = RunDir(workdir)
     workdir = rundir.path

@@ -5,7 +5,7 @@ import os
 import sys
 
 from ..simulate import processes as lifeline
-from ..errors import InputError
+from ..checks import integer
 from .collect import analyze, collect
 from .points import Job, Study
 from .running import run_job
@@ -27,11 +27,8 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
 
     from tqdm.auto import tqdm
 
-    if not isinstance(ranks, int) or ranks < 1:
-        raise InputError(f"--ranks: must be an integer >= 1, got {ranks!r}")
-    workers = workers or max(1, (os.cpu_count() or 1) // ranks)
-    if not isinstance(workers, int) or workers < 1:
-        raise InputError(f"--workers: must be an integer >= 1, got {workers!r}")
+    ranks = integer("ranks", ranks)
+    workers = integer("workers", workers or max(1, (os.cpu_count() or 1) // ranks))
     todo = [job for job in study.jobs if not run_complete(job)]
     by_key = {job.key: job for job in study.jobs}
     failed = {}

@@ -11,8 +11,7 @@ A study file has these tables (every other key is an error naming the key and th
     [analysis]  steps = ["steady", ...]: what to compute per job once its run is complete;
                 report = "quick" | "medium" | "full": the aggregation also builds the paper's
                 report with that plan's layout (``lmpgran reproduce --study``)
-    [resources] ranks, time: per-job defaults for batch submission (``ntasks``: the
-                deprecated name of ``ranks``)
+    [resources] ranks, time: per-job defaults for batch submission
 
 A job's table may set ``target_error`` (``"1%"`` or 0.01; and ``max_strain``) to run that
 state point to a precision of its mu (lmpgran.simulate.precision). The run length and the target are not
@@ -39,12 +38,12 @@ import json
 import os
 import re
 import tomllib
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..provenance import __version__
+from ..checks import integer
 from ..display import html_table
 from ..errors import InputError
 from ..identity import scene_key
@@ -58,7 +57,7 @@ STUDY_KEYS = {
     "sweep": None,  # checked by the scene class, after expansion
     "case": None,  # each case: scene keys, plus label and sweep
     "analysis": {"steps", "report"},
-    "resources": {"ranks", "ntasks", "time"},
+    "resources": {"ranks", "time"},
 }
 MANIFEST = "jobs.json"
 #: The report layouts a study can ask its aggregation for (lmpgran.report.reproduce plans).
@@ -236,17 +235,9 @@ def _label(values: dict[str, Any]) -> str:
 
 
 def _resources(table: dict, where: str) -> dict:
-    """The [resources] table with ``ranks`` checked (``ntasks``, its old name, still read)."""
-    table = dict(table)
-    if "ntasks" in table:
-        if "ranks" in table:
-            raise InputError(f"{where}: ranks, ntasks: give ranks only (ntasks is its deprecated name)")
-        warnings.warn(f"{where}: ntasks is deprecated; call it ranks", DeprecationWarning, stacklevel=3)
-        table["ranks"] = table.pop("ntasks")
-    ranks = table.get("ranks", 1)
-    if isinstance(ranks, bool) or not isinstance(ranks, int) or ranks < 1:
-        raise InputError(f"{where} ranks: must be an integer >= 1, got {ranks!r}")
-    return table
+    """The [resources] table with ``ranks`` checked."""
+    integer(f"{where} ranks", table.get("ranks", 1))
+    return dict(table)
 
 
 def load_study(path: str | Path, root: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Study:

@@ -30,6 +30,7 @@ from pathlib import Path
 import jinja2
 
 from ..provenance import __version__
+from ..checks import integer
 from ..errors import InputError
 from ..rundir import write_json
 from .cost import ATOM_STEPS_PER_CORE_SECOND, job_cost
@@ -107,12 +108,6 @@ def _pbs_time(seconds: int) -> str:
     return f"{int(seconds) // 3600:02d}:{int(seconds) % 3600 // 60:02d}:{int(seconds) % 60:02d}"
 
 
-def _positive_int(what: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise InputError(f"--{what}: must be an integer >= 1, got {value!r}")
-    return value
-
-
 @dataclass
 class BatchOptions:
     """What the user chose for the batch jobs; checked by :func:`render`."""
@@ -166,8 +161,8 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
     root = Path(_checked("root", str(study.root.resolve()), "path"))
     name = _checked("name", study.name)  # the job names' stem
     resources = study.resources
-    ranks = _positive_int("ranks", resources.get("ranks", 1) if options.ranks is None else options.ranks)
-    nodes = None if options.nodes is None else _positive_int("nodes", options.nodes)
+    ranks = integer("ranks", resources.get("ranks", 1) if options.ranks is None else options.ranks)
+    nodes = None if options.nodes is None else integer("nodes", options.nodes)
     if options.lammps_cmd is not None:
         _command("lammps-cmd", options.lammps_cmd)
     if options.launcher is not None:
@@ -189,7 +184,7 @@ def render(study: Study, options: BatchOptions, submission: Path) -> dict[str, s
         seconds = max(MIN_TASK_SECONDS, math.ceil(TIME_SAFETY * longest * 3600 / ranks / 60) * 60)
     array = _array_spec(todo)
     if todo and options.max_parallel is not None:
-        array += f"%{_positive_int('max-parallel', options.max_parallel)}"
+        array += f"%{integer('max_parallel', options.max_parallel)}"
     runner = ""
     if options.lammps_cmd:
         runner = f" --lammps-cmd {shlex.quote(options.lammps_cmd)}"
