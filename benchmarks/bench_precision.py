@@ -121,7 +121,7 @@ def measured_speeds(args) -> dict:
             for inertial in args.inertial:
                 for k, (name, options) in enumerate(CANDIDATES.items()):
                     probe = PlaneShear(grains=args.grains, inertial_number=inertial, seed=3, **options)
-                    strain = args.timing_steps * probe.rate * probe.timestep
+                    strain = args.timing_steps * probe.shear_rate_value * probe.timestep
                     scene = PlaneShear(grains=args.grains, inertial_number=inertial, strain=strain,
                                        transient_strain=0.0, thermo_strain=strain / 10,
                                        checkpoint_strain=10 * strain, seed=3, **options)

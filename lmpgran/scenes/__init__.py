@@ -23,12 +23,17 @@ from pathlib import Path
 from typing import Protocol
 
 from ..errors import InputError
-from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS  # noqa: F401  (re-exported)
-from .material import CONTACT_LAWS, Material, Numerics  # noqa: F401
-from .plane_shear import MAX_STRAIN_FACTOR, MAX_TARGET_ERROR, MIN_GRAINS, PlaneShear  # noqa: F401
-from .schedule import (LAMMPS_INT_MAX, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,  # noqa: F401
+from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS
+from .material import CONTACT_LAWS, Material, Numerics
+from .plane_shear import MAX_STRAIN_FACTOR, MAX_TARGET_ERROR, MIN_GRAINS, PlaneShear
+from .schedule import (LAMMPS_INT_MAX, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,
                        UNSTABLE_DT_FRACTION, Schedule, register_scene)
-from .wall_flows import MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow  # noqa: F401
+from .wall_flows import MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow
+
+__all__ = ["CONTACT_LAWS", "LAMMPS_INT_MAX", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
+           "MIN_STEPS_PER_COLLISION", "PRIVATE_FIELDS", "PROFILE_BIN", "PROFILE_SUBSTRIPS", "SCENES",
+           "UNSTABLE_DT_FRACTION", "Material", "Numerics", "PlaneShear", "Poiseuille", "Scene", "Schedule",
+           "ShearWithGravity", "WallFlow", "load_scene", "read_toml", "register_scene", "scene_from_dict"]
 
 
 class Scene(Protocol):

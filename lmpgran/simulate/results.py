@@ -116,15 +116,15 @@ def finish(scene: Scene, workdir: str | Path) -> RunResult:
     executed = rundir.execution()
     if executed is None:
         raise InputError(f"workdir: {workdir} has no finished execution to finish")
-    recipe = scene_kind(scene)
-    thermo = read_thermo(rundir.thermo, recipe.thermo_columns)
-    steady, reported = recipe.steady_report(scene, thermo, workdir)
+    kind = scene_kind(scene)
+    thermo = read_thermo(rundir.thermo, kind.thermo_columns)
+    steady, reported = kind.steady_report(scene, thermo, workdir)
     record = {
         "status": "complete",
         "lmpgran_version": __version__,
         "lammps_version": executed["lammps_version"],
         "scene": scene.to_dict(),
-        "scene_derived": recipe.derived(scene),
+        "scene_derived": kind.derived(scene),
         "timestep": scene.timestep,
         "lees_edwards": scene.lees_edwards,
         "dump": DUMP_FILE if scene.dump_every else None,
