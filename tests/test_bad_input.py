@@ -170,6 +170,7 @@ MORE_CASES = [
     ("walls-height-1e5", {"s.toml": 'kind = "pf"\nheight = 1e5\n'}, ["run", "in/s.toml"], "height: must be <=", {}),
     ("walls-height-1e7", {"s.toml": 'kind = "psg"\nheight = 1e7\n'}, ["deck", "in/s.toml", "--stdout"],
      "height: must be <=", {}),
+    ("walls-size-check", {"s.toml": 'kind = "pf"\nheight = 1e4\n'}, ["run", "in/s.toml"], "error: height: ", {}),
     ("walls-pressure-1e300", {"s.toml": 'kind = "psg"\nwall_pressure = 1e300\n'}, ["run", "in/s.toml"],
      "wall_pressure: must be <=", {}),
     ("shear-rate-1e300", {}, [*RUN, "--shear-rate", "1e300"], "shear_rate: 1e+300", {}),
@@ -286,7 +287,7 @@ def test_the_catalogue_holds_every_class_of_issue_12():
 
 
 #: The whole catalogue, as the README's reliability section counts it.
-CATALOGUE_SIZE = 134
+CATALOGUE_SIZE = 135
 
 
 @pytest.mark.parametrize("kind", ["psg", "pf"])

@@ -1,9 +1,9 @@
 """What a study will cost: predicted atom-steps and core-hours per job, from the scene's size."""
 from __future__ import annotations
 
-import math
 import os
 
+from ..checks import positive
 from ..errors import InputError
 from ..simulate.kinds import scene_kind
 from .points import Job, Study
@@ -56,6 +56,5 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
 def estimate(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
     import pandas as pd
 
-    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate: must be a positive number of atom-steps/s per core, got {rate!r}")
+    positive("rate", rate)  # atom-steps/s per core
     return pd.DataFrame([job_cost(job, rate) for job in study.jobs])
