@@ -10,6 +10,7 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
+from ..simulate.kinds import scene_kind
 from ..rundir import LOCK_FILE, SCENE_FILE, RunDir
 from . import plus_minus
 
@@ -57,9 +58,7 @@ def describe_run(path: Path) -> dict:
     except InputError:
         row["state"] = "unreadable"
         return row
-    plane = hasattr(scene, "grains") and hasattr(scene, "strain")
-    row["scene"] = (f"{scene.kind} I={scene.inertial_number_value:g} N={scene.grains}" if plane
-                    else f"{scene.kind} H={getattr(scene, 'height', 0):g}")
+    row["scene"] = f"{scene.kind} {scene_kind(scene).label(scene)}"
     executions = rundir.executions()
     last = executions[-1] if executions else {}
     step = max(((e.get("first_step") or 0) + (e.get("steps_run") or 0) for e in executions), default=0)
@@ -78,12 +77,8 @@ def describe_run(path: Path) -> dict:
         row["state"] = f"failed ({last['outcome']})"
     else:
         row["state"] = "unfinished" if executions or rundir.checkpoints() else "not started"
-    total = scene.steps
-    if plane:
-        per_step = scene.shear_rate_value * scene.timestep
-        row["progress"] = f"strain {step * per_step:.3g} / {total * per_step:.3g}"
-    else:
-        row["progress"] = f"time {step * scene.timestep:.3g} / {total * scene.timestep:.3g}"
+    name, per_step = scene_kind(scene).progress_name, scene.progress_per_step
+    row["progress"] = f"{name} {step * per_step:.3g} / {scene.progress_total:.3g}"
     return row
 
 

@@ -6,9 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ..checks import integer
 from ..study.cost import PROFILE_COST
-from . import add_option, add_ranks, add_workers, output_path, plus_minus, positive_integer, positive_number
+from . import add_ranks, add_workers, output_path, plus_minus, positive_integer, positive_number
 
 
 def register(subparsers) -> None:
@@ -43,8 +43,8 @@ def register(subparsers) -> None:
     s.add_argument("--time", help="limit per simulation task, minutes or [D-]HH:MM:SS "
                                   "(default: twice the estimate of the longest job)")
     s.add_argument("--nodes", type=positive_integer, help="nodes per simulation (default: the scheduler's)")
-    add_option(s, "--ranks", old="--ntasks", type=int, metavar="R",
-               help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
+    s.add_argument("--ranks", type=int, metavar="R",
+                   help="MPI ranks per simulation (Slurm's --ntasks; default: the study's [resources] ranks)")
     s.add_argument("--module", dest="modules", action="append", default=[], metavar="NAME",
                    help="module to load in every job (repeatable)")
     s.add_argument("--lammps-cmd", metavar="CMD",
@@ -210,8 +210,7 @@ def _estimate(args) -> int:
     from ..study import estimate
     from ..study.cost import cores, makespan, measured_rate
 
-    if args.cores < 1:
-        raise InputError(f"--cores: must be an integer >= 1, got {args.cores}")
+    integer("--cores", args.cores)
     study = _open(args)
     rate, measured = (args.rate, 0) if args.rate else measured_rate(study.root)
     table = estimate(study, rate)

@@ -21,7 +21,7 @@ from ..rundir import CHECKPOINTS, PENDING_CHECKPOINT, RunDir, promote, read_json
 from ..rundir.thermo import truncate_thermo
 from ..scenes import Scene
 from .decks import Deck, render_deck
-from .kinds import recipe_for
+from .kinds import scene_kind
 
 #: Free bytes a disk must still have after a checkpoint, or that checkpoint may be short (a
 #: full disk can cut a restart file without an error from LAMMPS).
@@ -66,7 +66,7 @@ def latest_checkpoint(where: str | Path | RunDir, *, warn: bool = False,
     """
     rundir = as_rundir(where)
     scene = rundir.scene() if scene is None else scene
-    identity = {"scene_key": scene_key(scene), "atoms": recipe_for(scene).atoms(scene)}
+    identity = {"scene_key": scene_key(scene), "atoms": scene_kind(scene).atoms(scene)}
     found, faults = [], {}
     for path in rundir.checkpoints():
         fault = rundir.checkpoint_fault(path, **identity)

@@ -202,7 +202,7 @@ class LammpsCommand:
         return f"'{self.command} -in deck.lmp'"
 
     def check(self, scene: Scene) -> None:
-        if getattr(scene, "target_error", None) is not None:
+        if scene.target_error is not None:
             raise InputError("target_error: a run to a precision needs lmpgran's runner (in-process or "
                              "--launcher), not --lammps-cmd")
 

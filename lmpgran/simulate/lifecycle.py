@@ -30,7 +30,7 @@ import time as _time
 from pathlib import Path
 
 from .checkpoints import as_rundir, run_deck
-from .kinds import recipe_for
+from .kinds import scene_kind
 from .launch import InProcess
 from .loop import CHECKPOINT_SECONDS, check_seconds, set_length
 from .precision import lengthened
@@ -48,7 +48,7 @@ def prepare_run_directory(scene: Scene, workdir: str | Path | RunDir, *, cache: 
     rundir = as_rundir(workdir)
     refuse_existing_run(rundir)
     with rundir.created():
-        key = recipe_for(scene).write_start(scene, rundir.packing, cache=cache)
+        key = scene_kind(scene).write_start(scene, rundir.packing, cache=cache)
         run_deck(rundir, scene)
         rundir.write_scene({**scene.to_dict(), "packing_key": key})
     return rundir.path
@@ -168,7 +168,7 @@ def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, c
         prepare_run_directory(scene, rundir, cache=cache)
     launch.execute(rundir, scene, resume=step != START, progress=progress, checkpoint_seconds=checkpoint_seconds)
     # At the length it ran to: a run to a precision may have lengthened its scene.json.
-    return finish(rundir.scene() if getattr(scene, "target_error", None) is not None else scene, rundir)
+    return finish(rundir.scene() if scene.target_error is not None else scene, rundir)
 
 
 def resume(workdir: str | Path | RunDir, *, progress: bool = True, ranks: int = 1,
@@ -209,10 +209,10 @@ def extend(workdir: str | Path | RunDir, strain: float | None = None, *, time: f
     value = given.pop(field)
     if value is None or any(v is not None for v in given.values()):
         raise InputError(f"{field}: extending a {scene.kind} run needs its new {field} (and only that)")
-    current = getattr(scene, field)
+    current = scene.progress_total
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > current:
         raise InputError(f"{field}: must be a number > the run's {field}={current:g} to extend it, got {value!r}")
-    extra = {"max_strain": max(scene.max_strain, value)} if getattr(scene, "max_strain", None) else {}
+    extra = {"max_strain": max(scene.max_strain, value)} if scene.max_strain else {}
     longer = dataclasses.replace(scene, **{field: value}, **extra)
     return run(longer, rundir, resume=True, progress=progress, ranks=ranks,
                checkpoint_seconds=checkpoint_seconds, launch=launch)

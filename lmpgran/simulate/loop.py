@@ -22,7 +22,7 @@ from pathlib import Path
 from . import health
 from . import processes as lifeline
 from .checkpoints import Checkpoints, as_rundir, latest_checkpoint, prepare_resume, run_deck
-from .kinds import recipe_for
+from .kinds import scene_kind
 from .precision import next_strain
 from ..analysis.insitu import InSitu
 from ..errors import InputError, LammpsError, RunStopped, SimulationError
@@ -176,7 +176,7 @@ class _Chunks:
         chunk_units = progress_units
         # A run to a precision may grow up to its cap: fix deform sets the end of its erate tilt
         # from the stop at setup, so the stop is the cap throughout (the rate stays exact).
-        last_possible = max(total, getattr(scene, "max_steps", total))
+        last_possible = max(total, scene.max_steps)
         bar = _progress_bar(scene, start, enabled=self.progress and self.rank0)
         started = last_checkpoint = last_health = time.perf_counter()
         chunks_unchecked = 0
@@ -202,7 +202,7 @@ class _Chunks:
                 _quick_check(lmp, scene, self.natoms)
                 insitu.sample(lmp, step)
                 final = step == last_whole > start
-                if step >= total and getattr(scene, "target_error", None) is not None:
+                if step >= total and scene.target_error is not None:
                     scene, total = self._lengthen_to_precision()
                     if bar is not None:
                         bar.total = scene.progress_per_step * scene.steps
@@ -234,7 +234,7 @@ class _Chunks:
                     # A signal seen on another rank only: name the one this launcher's user sent.
                     name = stop.signal_name if stop.received else lifeline.STOP_SIGNAL.name
                     raise RunStopped(
-                        f"{name} received: stopped at {recipe_for(scene).progress_name} "
+                        f"{name} received: stopped at {scene_kind(scene).progress_name} "
                         f"{scene.progress_per_step * step:.4g} (step {step} of {total}) with checkpoint "
                         f"{checkpoints.latest}; continue with: lmpgran resume {checkpoints.workdir}")
         wall = time.perf_counter() - started
@@ -265,7 +265,7 @@ class _Chunks:
         scene, rundir = self.scene, self.checkpoints.rundir
         longer = None
         if self.rank0:
-            strain = next_strain(scene, read_thermo(rundir.thermo, recipe_for(scene).thermo_columns))
+            strain = next_strain(scene, read_thermo(rundir.thermo, scene_kind(scene).thermo_columns))
             longer = None if strain is None else dataclasses.replace(scene, strain=strain)
             if longer is not None and longer.steps <= scene.steps:
                 longer = None  # within a step of the cap
@@ -290,7 +290,7 @@ def _progress_bar(scene: Scene, start_step: int, enabled: bool):
         return None
     from tqdm.auto import tqdm
 
-    name = recipe_for(scene).progress_name
+    name = scene_kind(scene).progress_name
     # The total is where the last step lands (steps are whole, so it may pass the nominal
     # strain or time by a fraction of a step): the bar never runs past it.
     bar = tqdm(total=scene.progress_per_step * scene.steps, unit=name, desc=scene.kind, file=sys.stderr,
@@ -305,7 +305,7 @@ def _quick_check(lmp, scene: Scene, natoms: int) -> None:
     now = lmp.get_natoms()
     if now != natoms:
         raise SimulationError(f"lost atoms: {natoms - now} of {natoms} left the box")
-    watch = recipe_for(scene).watch_variable
+    watch = scene_kind(scene).watch_variable
     watched = lmp.extract_variable(watch)
     if not math.isfinite(watched):
         raise SimulationError(

@@ -8,8 +8,9 @@ import os
 import statistics
 from pathlib import Path
 
+from ..checks import positive
 from ..errors import InputError
-from ..simulate.kinds import recipe_for
+from ..simulate.kinds import scene_kind
 from .points import Job, Study
 
 #: Atom-steps per second per core for the plane-shear deck (pair granular, 2D, the affine y
@@ -26,7 +27,7 @@ LONG_RUN_SECONDS = 3600.0
 
 def cost_factor(scene) -> float:
     """How much slower than a plain run one atom-step of ``scene`` is (its profiles)."""
-    return PROFILE_COST if getattr(scene, "profile_every", None) else 1.0
+    return PROFILE_COST if scene.profile_every else 1.0
 
 
 def cores() -> int:
@@ -70,7 +71,7 @@ def run_cost(scene, *, ranks: int = 1, rate: float = ATOM_STEPS_PER_CORE_SECOND,
              steps: int | None = None) -> dict:
     """Predicted atom-steps, core-hours and wall seconds of one run on ``ranks`` ranks. MPI
     ranks beyond the cores share them: the wall time counts at most :func:`cores` of them."""
-    atoms = recipe_for(scene).atoms(scene)
+    atoms = scene_kind(scene).atoms(scene)
     atom_steps = atoms * (scene.steps if steps is None else steps)
     core_seconds = atom_steps * cost_factor(scene) / rate
     return {"atoms": atoms, "atom_steps": atom_steps, "core_hours": core_seconds / 3600.0,
@@ -87,13 +88,14 @@ LARGE_ATOMS = 5_000_000
 def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> None:
     """An InputError, with the memory and time a run would take, if ``scene`` is larger than
     LARGE_ATOMS or than this machine's memory, unless ``large``."""
-    atoms = recipe_for(scene).atoms(scene)
+    kind = scene_kind(scene)
+    atoms = kind.atoms_bound(scene)
     memory = atoms * BYTES_PER_ATOM
     physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     if large or (atoms <= LARGE_ATOMS and memory <= physical):
         return
     hours = atoms * scene.steps / rate / 3600.0 / ranks
-    raise InputError(f"grains: {atoms} atoms need about {memory / 1e9:.3g} GB of memory (this machine has "
+    raise InputError(f"{kind.size_field}: {atoms} atoms need about {memory / 1e9:.3g} GB of memory (this machine has "
                      f"{physical / 1e9:.3g} GB) and {hours:.3g} h on {ranks} rank(s) at {rate:.2g} atom-steps/s "
                      f"per core; above {LARGE_ATOMS} atoms, pass --large to run it anyway")
 
@@ -102,7 +104,7 @@ def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
     to a precision: its ``max_strain``, the most it may run)."""
     scene = job.scene
-    steps = scene.steps_for(scene.max_strain) if getattr(scene, "target_error", None) else scene.steps
+    steps = scene.max_steps  # a run to a precision: the most it may run
     cost = run_cost(scene, rate=rate, steps=steps)
     out = {"label": job.label, "grains": cost["atoms"], "steps": steps,
            "atom_steps": cost["atom_steps"], "core_hours": cost["core_hours"]}
@@ -126,6 +128,5 @@ def makespan(hours, workers: int) -> float:
 def estimate(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
     import pandas as pd
 
-    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate: must be a positive number of atom-steps/s per core, got {rate!r}")
+    positive("rate", rate)  # atom-steps/s per core
     return pd.DataFrame([job_cost(job, rate) for job in study.jobs])

@@ -49,7 +49,7 @@ def run_job(job: Job, *, lammps_cmd: str | None = None, launcher: str | None = N
       - ``lammps_cmd`` (e.g. "srun lmp"): the site's LAMMPS binary on the standalone deck.
     """
     launch = _launcher(job, lammps_cmd=lammps_cmd, launcher=launcher, ranks=ranks)
-    if isinstance(launch, LammpsCommand) and getattr(job.scene, "target_error", None) is not None:
+    if isinstance(launch, LammpsCommand) and job.scene.target_error is not None:
         raise InputError(f"target_error: job {job.label!r} runs to a precision, which needs lmpgran's "
                          f"runner (in-process or --launcher), not --lammps-cmd")
     if run_complete(job):
