@@ -78,7 +78,9 @@ def test_info():
 def test_demo_prints_an_aligned_table_and_a_fit_with_error_bars(tmp_path, monkeypatch, capsys):
     from lmpgran.commands import simulate
 
-    monkeypatch.setattr(simulate, "DEMO_SWEEP", [(0.1, 0.6), (0.05, 0.4), (0.02, 0.3)])
+    # Each long enough for a steady window: the transient is at least strain 0.5, and at
+    # least half of a run must be left after it.
+    monkeypatch.setattr(simulate, "DEMO_SWEEP", [(0.1, 1.2), (0.05, 1.1), (0.02, 1.0)])
     monkeypatch.setattr(simulate, "DEMO_GRAINS", 200)
     assert main(["demo", "--out", str(tmp_path / "demo"), "--no-progress"]) == 0
     lines = capsys.readouterr().out.splitlines()

@@ -292,10 +292,15 @@ def _demo(args) -> int:
     inertial = np.array([r.inertial_number.mean for r in rows])
     mu = np.array([r.mu.mean for r in rows])
     mu_err = np.array([r.mu.error for r in rows])
-    # Weighted by the runs' own error bars; the covariance from those errors, not from the scatter.
-    (b, mu0), cov = np.polyfit(inertial, mu, 1, w=1 / mu_err, cov="unscaled")
-    b_err, mu0_err = np.sqrt(np.diag(cov))
-    print(f"\nlinear fit mu = mu0 + b I: mu0 = {fmt.estimate(mu0, mu0_err)}, b = {fmt.estimate(b, b_err)}   "
-          "(paper: mu0 = 0.26, b = 1.1)")
+    steady = np.isfinite(mu) & np.isfinite(mu_err) & (mu_err > 0)
+    if steady.sum() < 3:  # a line through two points has no error bar
+        print(f"\nlinear fit mu = mu0 + b I: not determined ({int(steady.sum())} of {len(rows)} runs reached a "
+              "steady state; run them longer)")
+    else:
+        # Weighted by the runs' own error bars; the covariance from those errors, not from the scatter.
+        (b, mu0), cov = np.polyfit(inertial[steady], mu[steady], 1, w=1 / mu_err[steady], cov="unscaled")
+        b_err, mu0_err = np.sqrt(np.diag(cov))
+        print(f"\nlinear fit mu = mu0 + b I: mu0 = {fmt.estimate(mu0, mu0_err)}, b = {fmt.estimate(b, b_err)}   "
+              "(paper: mu0 = 0.26, b = 1.1)")
     print(f"total wall time {time.perf_counter() - started:.0f} s; runs in {args.out}")
     return 0
