@@ -418,7 +418,7 @@ def test_a_full_disk_at_a_python_write_is_one_line_and_keeps_the_old_file(tmp_pa
     def full(*args, **kwargs):  # the disk fills as the temporary is written
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr("lmpgran.rundir.promote", lambda *a: full())
+    monkeypatch.setattr("lmpgran.rundir.files.promote", lambda *a: full())
     action = {"write_json": lambda: write_json(rundir.record_file, {"status": "x"}),
               "write_part": lambda: write_part(rundir, "samples", 100, pd.DataFrame({"step": [100]})),
               "record_execution": lambda: rundir.record_execution({"start": "t", "wall_seconds": 1.0,
