@@ -195,7 +195,7 @@ def test_a_failed_extend_on_a_full_disk_keeps_run_json(finished, tmp_path, monke
     before = (workdir / "run.json").read_bytes()
     scene_before = (workdir / "scene.json").read_bytes()
     calls = [0]
-    import lmpgran.rundir as rundir_module
+    import lmpgran.rundir.files as rundir_module  # where the atomic write renames
 
     real = rundir_module.promote
 
