@@ -36,12 +36,13 @@ fsync-directory of lmpgran.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 from pathlib import Path
 
 from ..errors import InputError, SimulationError
 from ..identity import scene_key
-from ..scenes import Scene, scene_from_dict
+from ..scenes import RECORDED_NUMERICS, Scene, scene_from_dict
 from . import records
 from .clock import ExecutionClock, utc_now  # noqa: F401  (part of the handle's API)
 from .files import (WRITE_REPAIR, atomic, exclusive, promote, read_json, sha256,  # noqa: F401
@@ -96,6 +97,8 @@ def recorded_scene(data: dict, where: str) -> Scene:
     data = dict(data)
     data.pop("packing_key", None)
     data.pop("scene_key", None)
+    # A record leaves out the numerics of the first runs, whatever today's defaults are.
+    data.setdefault("numerics", dataclasses.asdict(RECORDED_NUMERICS))
     return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
 
 

@@ -112,8 +112,8 @@ class Numerics:
     (0: never; LAMMPS's default is 1000). Each changes only the order of floating-point sums, so
     a run differs from the default by round-off (shown in tests/test_numerics.py); speeds are in
     benchmarks/bench_numerics.py: a skin of 0.5 ran 4.5-5 % faster than 0.3 there (two
-    measurements); newton and sorting gave no consistent gain. Absent from a scene's identity
-    unless changed.
+    measurements); newton and sorting gave no consistent gain. Absent from a scene's records
+    and identity when equal to :data:`RECORDED_NUMERICS` (not to today's defaults).
     """
 
     skin: float = 0.3
@@ -127,3 +127,11 @@ class Numerics:
             raise InputError(f"numerics.newton: expected true or false, got {self.newton!r}")
         integer("numerics.sort_every", self.sort_every, 0)
         store_floats(self)
+
+
+#: The numerics that a scene's records (scene.json, run.json, a study job's identity) leave out:
+#: those of lmpgran's first runs, frozen here rather than read from Numerics()'s defaults. So a
+#: change of the defaults neither moves an old run's key nor reads its scene.json back with the
+#: new settings (lmpgran.rundir.recorded_scene fills these in), and a study that pins its
+#: numerics keeps its jobs.
+RECORDED_NUMERICS = Numerics(skin=0.3, newton=False, sort_every=1000)

@@ -11,7 +11,7 @@ import dataclasses
 
 from ..checks import integer, number, require
 from ..errors import InputError
-from .material import Material, Numerics
+from .material import RECORDED_NUMERICS, Material, Numerics
 
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
 MIN_STEPS_PER_COLLISION = 10.0
@@ -154,8 +154,8 @@ class Schedule:
         for name in _UNSET_OMITTED:
             if out.get(name, 0) is None:
                 del out[name]
-        if self.numerics == Numerics():
-            del out["numerics"]  # likewise: the default deck settings keep every scene's hash
+        if self.numerics == RECORDED_NUMERICS:
+            del out["numerics"]  # likewise: the first runs' deck settings keep every scene's hash
         out["kind"] = self.kind
         return out
 
