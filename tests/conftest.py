@@ -137,3 +137,24 @@ STEADY_SCENE = PlaneShear(grains=1000, inertial_number=0.1, strain=4.0, transien
 def steady_shear(tmp_path_factory):
     """One real LAMMPS plane-shear run shared by the tests that need steady flow."""
     return run(STEADY_SCENE, tmp_path_factory.mktemp("steady") / "run", progress=False)
+
+
+@pytest.fixture
+def lammps_commands(monkeypatch):
+    """Every command this process sends to LAMMPS during the test: one list per LAMMPS
+    instance (``command``, ``commands_string`` and ``commands_list`` alike), in order. For
+    exact checks of the mechanism (what the deck and the runner ask of LAMMPS)."""
+    from lmpgran.lammps_env import lammps_module
+
+    lammps_class = lammps_module().lammps
+    sent: dict[int, list[str]] = {}
+    for name, split in (("command", lambda a: [a]), ("commands_string", str.splitlines),
+                        ("commands_list", list)):
+        original = getattr(lammps_class, name)
+
+        def recorder(self, arg, *args, _original=original, _split=split, **kwargs):
+            sent.setdefault(id(self), []).extend(line.strip() for line in _split(arg))
+            return _original(self, arg, *args, **kwargs)
+
+        monkeypatch.setattr(lammps_class, name, recorder)
+    return sent

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from lmpgran import accuracy
+from lmpgran.report import accuracy
 
 TINY = accuracy.AccuracyPreset(
     grains=200, timestep_fractions=(1 / 10,), reference_fraction=1 / 20, inertial_numbers=(0.1,),

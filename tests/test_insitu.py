@@ -18,6 +18,8 @@ from lmpgran.scenes import PlaneShear, scene_from_dict
 
 from test_reliability import cli, dump_steps, wait_for
 
+from _seed import seed
+
 #: Dumps and in-situ analysis on the same steps (every 0.1 strain), per-grain F every 2nd sample.
 BOTH = dict(inertial_number=0.1, transient_strain=0.2, dump_strain=0.1, analysis_strain=0.1,
             analysis_grains=2)
@@ -64,7 +66,7 @@ def assert_same_as_dumps(workdir, scene):
 @pytest.mark.lammps
 @pytest.mark.parametrize("ranks", [1, 2])
 def test_insitu_equals_dump_analysis(tmp_path, ranks):
-    scene = PlaneShear(grains=300, strain=0.6, seed=3, **BOTH)
+    scene = PlaneShear(grains=300, strain=0.6, seed=seed(3), **BOTH)
     result = run(scene, tmp_path / "run", progress=False, ranks=ranks)
     assert result.record["ranks"] == ranks
     assert result.record["insitu"]["samples"] == len(expected_samples(scene))
@@ -74,11 +76,11 @@ def test_insitu_equals_dump_analysis(tmp_path, ranks):
 
 @pytest.mark.lammps
 def test_sigkill_and_resume_keep_the_series_without_gaps_or_repeats(tmp_path):
-    scene = PlaneShear(grains=300, strain=1.5, checkpoint_strain=0.25, seed=5, **BOTH)
+    scene = PlaneShear(grains=300, strain=1.5, checkpoint_strain=0.25, seed=seed(5), **BOTH)
     workdir = tmp_path / "killed"
     proc = cli("run", "plane-shear", "--grains", "300", "--I", "0.1", "--strain", "1.5", "--transient", "0.2",
                "--dump-strain", "0.1", "--analysis-strain", "0.1", "--analysis-grains", "2",
-               "--checkpoint-strain", "0.25", "--seed", "5", "--out", str(workdir), "--no-progress")
+               "--checkpoint-strain", "0.25", "--seed", str(seed(5)), "--out", str(workdir), "--no-progress")
     wait_for(lambda: all((workdir / name).exists() for name in CHECKPOINTS))
     time.sleep(0.2)  # past the second checkpoint, mid-chunk
     proc.kill()
@@ -105,7 +107,7 @@ def test_sigkill_and_resume_keep_the_series_without_gaps_or_repeats(tmp_path):
 @pytest.mark.lammps
 def test_insitu_alone_writes_no_dump(tmp_path):
     scene = PlaneShear(grains=200, inertial_number=0.1, strain=0.5, transient_strain=0.1,
-                       analysis_strain=0.1, seed=2)
+                       analysis_strain=0.1, seed=seed(2))
     result = run(scene, tmp_path / "run", progress=False)
     assert not (result.workdir / "dump.lammpstrj").exists()
     insitu = load_analysis(result.workdir)

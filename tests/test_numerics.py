@@ -1,10 +1,13 @@
 """The deck settings of lmpgran.Numerics (skin, newton, sorting) change speed, not physics.
 
-Known answer: a run with any of them reproduces the default run's thermo to all 6 printed
-digits until round-off differences, amplified by the flow's chaos, reach the printed digits
-(about a strain of 0.07 at I = 0.1 for 200 grains). A change of the physics, a timestep of
-t_c/100 instead of t_c/50, already differs at the first thermo rows: the control that shows
-the comparison can fail.
+Known answer (an exact mechanism check, no statistics): a run with any of them reproduces the
+default run's thermo to all 6 printed digits until round-off differences, amplified by the
+flow's chaos, reach the printed digits (about a strain of 0.07 at I = 0.1 for 200 grains). The
+window compared is a strain of 0.02: round-off of 1e-16 growing e-fold every 0.0028 of strain
+(1e-16 to 2e-5 over 0.07) is still ~1e-13 there, so a trajectory whose chaos is even three times
+faster passes; the comparison does not hang on one realisation's divergence time. A change of
+the physics, a timestep of t_c/100 instead of t_c/50, already differs at the first thermo rows:
+the control that shows the comparison can fail.
 """
 import numpy as np
 import pytest
@@ -13,9 +16,11 @@ from lmpgran import InputError, Numerics, PlaneShear, render_deck, run
 from lmpgran.identity import scene_key
 from lmpgran.scenes import scene_from_dict
 
+from _seed import seed
+
 #: The window compared: shorter than the strain at which round-off shows in 6 digits.
-WINDOW = dict(grains=200, inertial_number=0.1, strain=0.05, thermo_strain=0.005, checkpoint_strain=0.05,
-              transient_strain=0.0)
+WINDOW = dict(grains=200, inertial_number=0.1, strain=0.02, thermo_strain=0.002, checkpoint_strain=0.02,
+              transient_strain=0.0, seed=seed(1))
 #: 6 printed significant digits: a rounding of the last one is at most this relative change.
 PRINTED = 2e-5
 
@@ -25,6 +30,7 @@ def _mu(tmp_path, name, **fields):
     return result.thermo["mu"].to_numpy(float)
 
 
+@pytest.mark.lammps
 @pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
 def test_deck_settings_reproduce_the_default_run_to_round_off(tmp_path):
     default = _mu(tmp_path, "default")

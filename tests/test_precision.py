@@ -3,6 +3,7 @@ the run length out, extending a finished run (alone and in a study), and a kill 
 import dataclasses
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -21,10 +22,12 @@ from lmpgran.simulate.precision import lengthened, next_strain
 from lmpgran.scenes import Material, PlaneShear, Poiseuille
 from lmpgran.rundir.thermo import read_thermo
 
+from _seed import seed
+
 #: A wide size distribution (+-40%): mu decorrelates within a few thermo rows (g ~ 1.5), so a
 #: 300-grain run reaches 2% within a strain of a few.
 WIDE = Material(polydispersity=0.4)
-FAST = dict(grains=300, inertial_number=0.1, transient_strain=0.5, seed=2, material=WIDE)
+FAST = dict(grains=300, inertial_number=0.1, transient_strain=0.5, seed=seed(2), material=WIDE)
 
 
 def contiguous(thermo, scene):
@@ -33,21 +36,26 @@ def contiguous(thermo, scene):
     return steps[0] == scene.thermo_every and bool((np.diff(steps) == scene.thermo_every).all())
 
 
-def tilt_rates(path):
-    """d(xy)/dt over each pair of dump frames, per unit of the mean height of the two frames
-    (``xy erate/rescale`` tilts at rate x the current height), with box flips (xy jumping by -lx)
-    undone."""
-    frames = path.read_text().split("ITEM: TIMESTEP\n")[1:]
-    steps, xy, lx, ly = [], [], [], []
-    for frame in frames:
-        lines = frame.splitlines()
-        (xlo, xhi, tilt), (ylo, yhi, _) = (map(float, lines[i].split()) for i in (4, 5))
-        # Dumps give the bounding box of a triclinic cell: it is wider than lx by |xy|.
-        steps.append(int(lines[0])), xy.append(tilt), lx.append(xhi - xlo - abs(tilt)), ly.append(yhi - ylo)
-    step = np.diff(xy)
-    step = np.where(step < -0.5 * np.array(lx[1:]), step + np.array(lx[1:]), step)
-    ly = np.array(ly)
-    return step / np.diff(steps) / (0.5 * (ly[1:] + ly[:-1]))
+#: A chunk of the in-process runner: ``run N upto start S stop T ...``.
+RUN = re.compile(r"^run (\d+) upto start (\d+) stop (\d+) ")
+
+
+def assert_shears_at_the_rate(executions, scene):
+    """Exact mechanism check: in every LAMMPS execution that ran the scene, the box tilts at the
+    scene's rate. fix deform is given ``xy erate/rescale`` = the rate, and every chunk of the
+    execution spans one and the same start..stop holding all of its steps: fix deform sets the
+    tilt of each step from that span, and the bug this guards against (the stop following the
+    run as it grew) halved the rate."""
+    shearing = [commands for commands in executions.values() if any(RUN.match(c) for c in commands)]
+    assert shearing, "no chunked run was sent to LAMMPS"
+    for commands in shearing:
+        deform = [c for c in commands if "deform/pressure" in c and " xy " in c]
+        assert len(deform) == 1, deform
+        rate = float(re.search(r"erate/rescale (\S+) ", deform[0]).group(1))
+        assert rate == pytest.approx(scene.shear_rate_value, rel=1e-12)
+        chunks = [tuple(map(int, RUN.match(c).groups())) for c in commands if RUN.match(c)]
+        assert len({(start, stop) for _, start, stop in chunks}) == 1, chunks
+        assert all(start < target <= stop for target, start, stop in chunks), chunks
 
 
 def steady_mu_of(workdir, transient):
@@ -111,7 +119,11 @@ def test_lengthened_asks_for_the_longer_run_only():
 
 # ---- runs to a precision ------------------------------------------------------------------
 
-def test_run_to_precision_stops_within_the_target(tmp_path):
+@pytest.mark.lammps
+def test_run_to_precision_stops_within_the_target(tmp_path, lammps_commands):
+    """The stopping rule (exact): the run grows until the relative error of mu, recomputed
+    from its thermo file, is within the target on enough independent samples, and the box
+    tilts at the imposed rate throughout (the commands issued). No statistical assertion."""
     scene = PlaneShear(strain=1.0, target_error="2%", dump_strain=0.1, **FAST)
     # A checkpoint after every chunk: each on a whole thermo interval, also after the run grew.
     result = run(scene, tmp_path / "r", progress=False, checkpoint_seconds=1e-9)
@@ -131,17 +143,14 @@ def test_run_to_precision_stops_within_the_target(tmp_path):
     assert contiguous(result.thermo, scene)
     assert result.thermo["strain"].iloc[-1] <= reached["strain"]
     assert "precision: target 2% met at strain" in result.summary()
-    # The box shears at the imposed rate through every extension (fix deform's tilt keeps its
-    # rate only if the run's stop stays put as the run grows).
-    rates = tilt_rates(result.workdir / "dump.lammpstrj") / scene.timestep
-    # The height breathes under the barostat between frames, so the frames' mean height stands
-    # for the one LAMMPS used step by step to 1e-3; the bug this guards against halved the rate.
-    np.testing.assert_allclose(rates, scene.shear_rate_value, rtol=2e-3)
+    # The box shears at the imposed rate through every extension of the run.
+    assert_shears_at_the_rate(lammps_commands, scene)
     print(f"\n2% run: strain {reached['strain']:.3f}, mu {mu}, relative error {mu.relative_error:.4f}, "
           f"{result.record['core_seconds']:.2f} core-seconds")
     assert next_strain(lmpgran.rundir.read_scene(result.workdir), result.thermo) is None
 
 
+@pytest.mark.lammps
 def test_a_max_strain_too_small_is_said_plainly(tmp_path):
     scene = PlaneShear(strain=0.8, target_error=0.002, max_strain=1.2, **FAST)
     result = run(scene, tmp_path / "r", progress=False)
@@ -152,10 +161,11 @@ def test_a_max_strain_too_small_is_said_plainly(tmp_path):
     assert "precision: target 0.2% NOT met: stopped at max_strain 1.2" in result.summary()
 
 
+@pytest.mark.lammps
 def test_sigkill_mid_precision_run_then_resume_completes_to_the_target(tmp_path):
     workdir = tmp_path / "r"
     proc = subprocess.Popen([sys.executable, "-m", "lmpgran.cli", "run", "plane-shear", "--grains", "300",
-                             "--I", "0.1", "--strain", "1", "--transient", "0.5", "--seed", "2",
+                             "--I", "0.1", "--strain", "1", "--transient", "0.5", "--seed", str(seed(2)),
                              "--polydispersity", "0.4", "--precision", "2%", "--checkpoint-strain", "0.25",
                              "--out", str(workdir), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -191,37 +201,43 @@ def test_sigkill_mid_precision_run_then_resume_completes_to_the_target(tmp_path)
 
 # ---- extending a finished run -------------------------------------------------------------
 
-def test_extended_run_continues_without_a_gap_and_agrees_with_a_straight_run(tmp_path):
-    short = PlaneShear(grains=300, inertial_number=0.1, strain=1.0, transient_strain=0.3, seed=4,
+@pytest.mark.lammps
+def test_extended_run_continues_without_a_gap_at_the_same_rate(tmp_path, lammps_commands):
+    """Extending (exact checks): the run continues from its final checkpoint without a thermo
+    row or dump frame missing or twice, keeps the rows it had, shears at the imposed rate in
+    the extension too, and its steady results are recomputed over the whole steady window.
+    How closely an extension follows a straight run is the fidelity test's (issue 22 item 5);
+    one realisation's means against another's are not compared here."""
+    short = PlaneShear(grains=300, inertial_number=0.1, strain=1.0, transient_strain=0.3, seed=seed(4),
                        dump_strain=0.1)
     first = run(short, tmp_path / "extended", progress=False)
+    before = first.thermo.copy()
+    lammps_commands.clear()
     extended = lmpgran.extend(tmp_path / "extended", strain=2.0, progress=False)
-    straight = run(dataclasses.replace(short, strain=2.0), tmp_path / "straight", progress=False)
-    long = straight.record["scene"]
-    assert extended.record["scene"] == long
+    long = dataclasses.replace(short, strain=2.0)
+    assert lmpgran.rundir.read_scene(extended.workdir) == long
     # Continued from the final checkpoint (on the last whole thermo interval), not rerun.
     assert extended.record["resumed_from"] is not None
     assert extended.record["steps_run"] < short.steps // 10 + short.steps
-    assert extended.record["steps_run"] == straight.record["steps_run"] - short.steps // short.output_every * short.output_every
+    assert extended.record["steps_run"] == long.steps - short.steps // short.output_every * short.output_every
     assert extended.record["core_seconds"] > first.record["core_seconds"]
-    # No thermo row or dump frame missing or twice.
-    assert list(extended.thermo["step"]) == list(straight.thermo["step"])
+    assert_shears_at_the_rate(lammps_commands, long)
+    # No thermo row or dump frame missing or twice; the first run's rows are kept as they were.
+    assert list(extended.thermo["step"]) == list(range(long.thermo_every, long.steps + 1, long.thermo_every))
     assert contiguous(extended.thermo, short)
+    kept = extended.thermo.iloc[:len(before)].reset_index(drop=True)
+    pd.testing.assert_frame_equal(kept, before.reset_index(drop=True))
     lines = (extended.workdir / "dump.lammpstrj").read_text().splitlines()
     frames = [int(lines[i + 1]) for i, line in enumerate(lines) if line == "ITEM: TIMESTEP"]
-    assert frames == list(range(0, straight.record["steps_run"] + 1, short.dump_every))
-    # The steady window is the whole of it, recomputed (not the first run's numbers).
-    assert extended.mu.mean == pytest.approx(steady_mu_of(extended.workdir, 0.3).mean, rel=0.3)
-    for name in ("mu", "phi"):
-        a, b = extended.steady[name], straight.steady[name]
-        assert abs(a.mean - b.mean) <= 3 * math.hypot(a.error, b.error), name
-    difference = np.abs(extended.thermo["mu"].to_numpy() - straight.thermo["mu"].to_numpy())
-    print(f"\nextended mu {extended.mu} vs straight {straight.mu}; thermo rows identical up to step "
-          f"{extended.thermo['step'].iloc[np.argmax(difference > 0)] if difference.any() else 'the end'}")
+    assert frames == list(range(0, long.steps + 1, short.dump_every))
+    # The steady window is the whole run's, recomputed from the thermo file (not the first run's).
+    recomputed = steady_mu_of(extended.workdir, short.transient_strain)
+    assert (extended.mu.mean, extended.mu.error) == pytest.approx((recomputed.mean, recomputed.error), rel=1e-12)
 
 
+@pytest.mark.lammps
 def test_extend_refuses_what_it_cannot_do(tmp_path):
-    scene = PlaneShear(grains=300, inertial_number=0.1, strain=0.4, transient_strain=0.1, seed=4)
+    scene = PlaneShear(grains=300, inertial_number=0.1, strain=0.4, transient_strain=0.1, seed=seed(4))
     run(scene, tmp_path / "r", progress=False)
     with pytest.raises(InputError, match=r"strain: must be a number > the run's strain=0.4"):
         extend(tmp_path / "r", strain=0.3)
@@ -246,13 +262,14 @@ def test_study_sets_a_precision_per_job(tmp_path):
         load_study(path, root=tmp_path / "root")
 
 
+@pytest.mark.lammps
 def test_study_asking_for_more_strain_extends_the_shorter_run(tmp_path):
     from lmpgran.study import job_states, load_study, run_job
 
     def study(strain):
         path = tmp_path / f"s{strain}.toml"
         path.write_text(f'[study]\nname = "longer"\n[scene]\ngrains = 300\nstrain = {strain}\n'
-                        f'transient_strain = 0.2\nseed = 6\n[sweep]\ninertial_number = [0.1]\n')
+                        f'transient_strain = 0.2\nseed = {seed(6)}\n[sweep]\ninertial_number = [0.1]\n')
         return load_study(path, root=tmp_path / "root")
 
     short, long = study(0.5), study(1.0)
@@ -268,8 +285,9 @@ def test_study_asking_for_more_strain_extends_the_shorter_run(tmp_path):
     assert job_states(short)[short.jobs[0].key].state == "done"  # the longer run serves both
 
 
+@pytest.mark.lammps
 def test_wall_scene_extends_in_time(tmp_path):
-    scene = Poiseuille(height=10, gravity_number=0.1, time=6, thermo_time=0.5, profile_time=1, seed=2)
+    scene = Poiseuille(height=10, gravity_number=0.1, time=6, thermo_time=0.5, profile_time=1, seed=seed(2))
     first = run(scene, tmp_path / "pf", progress=False)
     longer = extend(tmp_path / "pf", time=12, progress=False)
     assert longer.record["scene"]["time"] == 12.0 and longer.record["resumed_from"] is not None

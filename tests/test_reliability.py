@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import lmpgran
-from lmpgran import health
+from lmpgran.simulate import health
 from lmpgran.simulate.decks import render_deck
 from lmpgran.simulate.engine import (
     checkpoint_step,

@@ -17,10 +17,13 @@ from lmpgran.scenes import PlaneShear
 from lmpgran.stats import Estimate, estimate
 from lmpgran.rundir.thermo import read_thermo
 
+from _seed import seed
+from _stats import assert_equivalent
+
 pytestmark = pytest.mark.lammps
 
 TINY = PlaneShear(grains=200, inertial_number=0.1, strain=1.0, transient_strain=0.2,
-                  checkpoint_strain=0.3, dump_strain=0.1, seed=3)
+                  checkpoint_strain=0.3, dump_strain=0.1, seed=seed(3))
 
 
 def test_loose_start_has_no_overlaps():
@@ -35,33 +38,38 @@ def test_loose_start_has_no_overlaps():
 
 
 def test_packing_reaches_pressure_and_is_cached(packing_cache):
-    scene = PlaneShear(grains=300, seed=11)
+    scene = PlaneShear(grains=300, seed=seed(11))
     first = prepare_packing(scene)
     meta = json.loads(first.directory.joinpath("packing.json").read_text())
     for key in ("pressure_xx", "pressure_yy"):
         assert abs(meta[key] - 1.0) < PRESSURE_TOLERANCE
     assert 0.75 < first.phi < 0.86  # a jammed frictional disc packing
     stamp = first.data_file.stat().st_mtime_ns
-    again = prepare_packing(PlaneShear(grains=300, seed=11, inertial_number=0.01))
+    again = prepare_packing(PlaneShear(grains=300, seed=seed(11), inertial_number=0.01))
     assert again.key == first.key and again.data_file.stat().st_mtime_ns == stamp
 
 
 def test_steady_shear_holds_pyy_at_p(steady_shear):
-    assert steady_shear.steady["Pyy"].mean == pytest.approx(1.0, abs=0.02)
-    assert steady_shear.inertial_number.mean == pytest.approx(0.1, rel=0.02)
+    """Claims (TOST at ALPHA, false alarm <= 1e-3 each): the barostat holds Pyy = P to 2 %, so
+    the steady I is the imposed 0.1 to 2 %."""
+    print(f"\nPyy {steady_shear.steady['Pyy']}, I {steady_shear.inertial_number}")
+    assert_equivalent(steady_shear.steady["Pyy"], 1.0, 0.02, claim="steady Pyy")
+    assert_equivalent(steady_shear.inertial_number, 0.1, 0.02 * 0.1, claim="steady I")
 
 
 def test_normal_stresses_are_equal_at_i_01(steady_shear):
-    # Fig. 1c of the paper: sigma_xx = sigma_yy = P once the streaming velocity is removed.
-    assert steady_shear.steady["Pxx"].mean == pytest.approx(1.0, abs=0.05)
-    assert steady_shear.steady["Pyy"].mean == pytest.approx(1.0, abs=0.05)
+    """Claim (Fig. 1c of the paper): sigma_xx = sigma_yy = P to 0.05 once the streaming
+    velocity is removed (with it, Pxx read 3.3 at I = 0.1). TOST at ALPHA each."""
+    print(f"\nPxx {steady_shear.steady['Pxx']}")
+    assert_equivalent(steady_shear.steady["Pxx"], 1.0, 0.05, claim="steady Pxx (streaming-free)")
+    assert_equivalent(steady_shear.steady["Pyy"], 1.0, 0.05, claim="steady Pyy")
 
 
 def test_steady_friction_follows_the_local_law(steady_shear):
-    # mu(I) = mu0 + b I with the paper's mu0 = 0.26, b = 1.1; a 1000-grain box is noisier.
-    mu = steady_shear.mu
-    assert mu.error < 0.02
-    assert mu.mean == pytest.approx(0.26 + 1.1 * 0.1, abs=max(0.04, 3 * mu.error))
+    """Claim: mu at I = 0.1 is the paper's mu0 + b I = 0.26 + 1.1 x 0.1 to 0.04 (the scatter
+    of published 2D laws at friction 0.4: da Cruz et al. give 0.32). TOST at ALPHA."""
+    print(f"\nmu {steady_shear.mu}")
+    assert_equivalent(steady_shear.mu, 0.26 + 1.1 * 0.1, 0.04, claim="steady mu against the paper's law")
 
 
 def test_run_record_is_complete(steady_shear):
@@ -118,9 +126,10 @@ def test_resume_continues_from_the_last_checkpoint(tmp_path):
     resumed_step = TINY.steps - resumed.record["steps_run"]
     before = a["step"] <= resumed_step
     np.testing.assert_array_equal(a[before].to_numpy(), b[before].to_numpy())
-    # After the checkpoint the chaotic trajectories part, but the box keeps its pressure
-    # (a deform fix that snapped back to its start box gave Pyy ~ 15 here).
-    assert np.abs(b.loc[~before, "Pyy"] - 1.0).max() < 0.3
+    # After the checkpoint the chaotic trajectories part, but the box keeps its pressure (a
+    # deform fix that snapped back to its start box gave Pyy ~ 15 here): the resumed rows' Pyy
+    # is P to 0.1 (TOST at ALPHA; sigma ~ 0.01 on these rows).
+    assert_equivalent(estimate(b.loc[~before, "Pyy"], warn=False), 1.0, 0.1, claim="Pyy after the resume")
     assert _dump_steps(cut / "dump.lammpstrj") == _dump_steps(full.workdir / "dump.lammpstrj")
 
 
@@ -133,7 +142,9 @@ def test_finished_run_is_not_rerun(tmp_path):
 def test_mpi_two_ranks(tmp_path):
     result = run(TINY, tmp_path / "mpi", progress=False, ranks=2)
     assert result.record["ranks"] == 2
-    assert result.steady["Pyy"].mean == pytest.approx(1.0, abs=0.05)
+    # Two ranks hold the pressure: steady Pyy is P to 0.05 (TOST at ALPHA).
+    print(f"\nPyy on 2 ranks {result.steady['Pyy']}")
+    assert_equivalent(result.steady["Pyy"], 1.0, 0.05, claim="steady Pyy on two ranks")
 
 
 def test_lammps_imports_without_ld_library_path():
@@ -146,7 +157,7 @@ def test_lammps_imports_without_ld_library_path():
 def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
     # Equal strips (fractions of the height): their mean stress is the box's, block by block.
     # The transient is left to the detection on mu; the steady record says where it ended.
-    scene = PlaneShear(grains=300, inertial_number=0.1, strain=2.0, profile_strain=0.1, seed=5)
+    scene = PlaneShear(grains=300, inertial_number=0.1, strain=2.0, profile_strain=0.1, seed=seed(5))
     result = run(scene, tmp_path / "profiles", progress=False)
     record = json.loads((result.workdir / "run.json").read_text())
     transient = record["transient"]

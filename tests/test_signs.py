@@ -8,6 +8,8 @@ from lmpgran.continuum import cases, compare
 from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear, Poiseuille, ShearWithGravity
 
+from _seed import seed
+
 #: Strips sheared well above the noise: |shear rate| above this fraction of the largest.
 SHEARED = 0.2
 
@@ -25,9 +27,9 @@ def runs(tmp_path_factory):
     scenes = {
         # The packing of the other tests' tiny plane shear (grains 200, seed 3): made once.
         "plane-shear": PlaneShear(grains=200, inertial_number=0.1, strain=1.5, transient_strain=0.3,
-                                  profile_strain=0.25, seed=3),
-        "psg": ShearWithGravity(height=10, wall_velocity=0.5, time=40, profile_time=5, seed=6),
-        "pf": Poiseuille(height=10, gravity_number=0.2, time=60, profile_time=5, seed=6),  # flowing
+                                  profile_strain=0.25, seed=seed(3)),
+        "psg": ShearWithGravity(height=10, wall_velocity=0.5, time=40, profile_time=5, seed=seed(6)),
+        "pf": Poiseuille(height=10, gravity_number=0.2, time=60, profile_time=5, seed=seed(6)),  # flowing
     }
     return {kind: run(scene, root / kind, progress=False) for kind, scene in scenes.items()}
 

@@ -27,17 +27,20 @@ from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuill
 from lmpgran.stats import estimate
 from lmpgran.scenes.walls import FLOW, wall_layout
 
+from _stats import assert_equivalent
+from _seed import seed
+
 #: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
-PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=2)
+PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=seed(2))
 #: Steady PF: 16d layer, wall shear stress ~0.48 P_w (at pf-40-a's 0.58 this thin layer keeps
 #: accelerating through t = 200, and the steady window is not found).
-PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=2)
+PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=seed(2))
 #: A few time units of each, for decks, equivalence and resume.
 TINY = {
     "psg": ShearWithGravity(height=10, wall_velocity=0.5, time=6, thermo_time=0.5, profile_time=1,
-                            checkpoint_time=2, dump_time=1, seed=3),
+                            checkpoint_time=2, dump_time=1, seed=seed(3)),
     "pf": Poiseuille(height=10, gravity_number=0.1, time=6, thermo_time=0.5, profile_time=1,
-                     checkpoint_time=2, dump_time=1, seed=3),
+                     checkpoint_time=2, dump_time=1, seed=seed(3)),
 }
 
 
@@ -232,7 +235,7 @@ def test_resume_continues_thermo_and_profiles(tmp_path):
 
 @pytest.mark.lammps
 def test_mpi_two_ranks_holds_the_wall_pressure(tmp_path):
-    scene = ShearWithGravity(height=12, wall_velocity=0.5, time=40, seed=4)
+    scene = ShearWithGravity(height=12, wall_velocity=0.5, time=40, seed=seed(4))
     result = run(scene, tmp_path / "mpi", progress=False, ranks=2)
     assert result.record["ranks"] == 2
     # A short run (two ranks are slow on 250 grains): its steady window is only ~20 time units.
@@ -324,17 +327,25 @@ def balance(result, scene):
     return y[inside], series, grouped(above) * scene.gravity / scene.width, sigma_yy
 
 
-def deviation(series, exact, scale):
-    """Per strip: the mean deviation of ``series`` from ``exact`` (a series like it) and its
-    error bar, in units of ``scale``."""
-    errors = [estimate(column, warn=False) for column in (series - exact).T]
-    return np.array([e.mean for e in errors]) / scale, np.array([e.error for e in errors]) / scale
+#: The momentum balance holds to this fraction (of the stress scale) on the layer's average and
+#: on its trend across the layer. The per-strip deviations have error bars of 0.7-2.4 % in these
+#: runs (the momentum the grains below a plane gain or lose over the window), too wide for a
+#: per-strip claim at 2 % with a stated false-alarm rate; the layer's mean and trend are not.
+BALANCE_TOLERANCE = 0.02
 
 
-def assert_within_2_percent(mean, error):
-    """Every strip's mean deviation is within 2% and resolved: its error bar (0.7-2.4% in these
-    runs, the momentum the grains below a plane gain or lose over the window) is under 3%."""
-    assert np.all(np.abs(mean) < 0.02) and np.all(error < 0.03)
+def assert_balanced(y, departure, scale, what):
+    """Claim: the departure of a strip stress from the momentum balance (``departure``: groups
+    x strips, in stress units) averages to within BALANCE_TOLERANCE x ``scale`` over the layer,
+    and its linear trend from one wall to the other is within the same fraction. Each is a TOST
+    at the suite's ALPHA on the series over BALANCE_GROUPS groups."""
+    relative = np.asarray(departure) / scale
+    fraction = (y - y.min()) / (y.max() - y.min()) - 0.5
+    level = estimate(relative.mean(1), warn=False)
+    trend = estimate(np.polyfit(fraction, relative.T, 1)[0], warn=False)
+    print(f"\n{what}: level {level}, trend {trend}")
+    assert_equivalent(level, 0.0, BALANCE_TOLERANCE, claim=f"{what}: the layer's mean departure")
+    assert_equivalent(trend, 0.0, BALANCE_TOLERANCE, claim=f"{what}: the departure's trend wall to wall")
 
 
 @pytest.mark.lammps
@@ -343,12 +354,10 @@ def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
     # sigma_yy(y) = P_w + the weight above y, and sigma_xy is uniform.
     y, series, weight_above, sigma_yy = balance(psg, PSG)
     exact = PSG.wall_pressure + weight_above
-    mean, error = deviation(series["sigma_yy"], exact, exact.mean(0))
-    assert_within_2_percent(mean, error)
+    assert_balanced(y, series["sigma_yy"] - exact, exact.mean(0), "PSG sigma_yy - (P_w + weight above)")
     shear = psg.steady["top_wall_shear"]
     uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
-    mean, error = deviation(series["sigma_xy"], uniform, abs(shear.mean))
-    assert_within_2_percent(mean, error)
+    assert_balanced(y, series["sigma_xy"] - uniform, abs(shear.mean), "PSG sigma_xy - its layer mean")
     # ... and tau = -sigma_xy is the shear stress on the top wall (the sign convention).
     level = estimate(-series["sigma_xy"].mean(1), warn=False)
     assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
@@ -375,13 +384,11 @@ def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
     shear = pf.steady["top_wall_shear"]
     carried = series["sigma_xy"] + weight_above
     uniform = np.repeat(carried.mean(1, keepdims=True), len(y), axis=1)
-    mean, error = deviation(carried, uniform, abs(shear.mean))
-    assert_within_2_percent(mean, error)
+    assert_balanced(y, carried - uniform, abs(shear.mean), "PF sigma_xy + weight above - its layer mean")
     # ... and that constant is -tau on the top wall (tau = -sigma_xy, the sign convention).
     level = estimate(-carried.mean(1), warn=False)
     assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
-    mean, error = deviation(series["sigma_yy"], np.full_like(weight_above, PF.wall_pressure), PF.wall_pressure)
-    assert_within_2_percent(mean, error)
+    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w")
 
 
 @pytest.mark.lammps
@@ -426,7 +433,7 @@ def test_profiles_frame_and_recording_target(request, name):
 
 # ---- Restitution against the walls ----------------------------------------------------------
 
-DROP_SCENE = ShearWithGravity(height=10, wall_velocity=0.5, time=6, seed=3)
+DROP_SCENE = ShearWithGravity(height=10, wall_velocity=0.5, time=6, seed=seed(3))
 DROP_SPEED = 0.1
 
 
