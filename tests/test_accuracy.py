@@ -52,6 +52,7 @@ def test_cheapest_proven_setting_needs_its_two_sigma_bound_inside_the_tolerance(
     assert accuracy.cheapest_within(table, "setting", 0.01)["setting"] == "t_c/100"
 
 
+@pytest.mark.lammps
 @pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
 def test_knob_studies_share_runs_and_run_to_the_preset_precision(tmp_path):
     speeds = accuracy.contact_law_speeds(tmp_path / "speed", 200, steps=300, repeat=1)

@@ -75,6 +75,7 @@ def test_info():
     assert "LAMMPS version        20250722" in out.stdout and "MPI support           yes" in out.stdout
 
 
+@pytest.mark.lammps
 @pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
 def test_demo_prints_an_aligned_table_and_a_fit_with_error_bars(tmp_path, monkeypatch, capsys):
     from lmpgran.commands import simulate

@@ -1,13 +1,14 @@
 """The periodic seam of plane shear: the flow there is the bulk's, as the analysis reads it.
 
-One pressure-controlled run at I = 0.1 (800 grains, a steady strain of 5). Lees-Edwards images
+One pressure-controlled run at I = 0.1 (400 grains, a steady strain of 11: a small box
+decorrelates faster, g ~ 0.27 of strain for the seam strips against ~0.5 with 800 grains). Lees-Edwards images
 across y move at rate·L_y (neighbours.py, strips.py); LAMMPS moves them at the tilt rate
 d(xy)/dt, so the two must agree while L_y dilates, and the strips next to the seam must shear
 and pack like the others.
 
 Every claim is an equivalence within a stated tolerance (tests/_stats.py, TOST at the suite's
 ALPHA = 1e-3); the run is sized so that each expected error bar is at most a fifth of its
-tolerance (measured at seeds 3, 1003, 1004: the ratios are in each test's docstring), and a
+tolerance (measured at seed offsets 0-2: the ratios are in each test's docstring), and a
 correct code fails each test by chance with probability <= 1e-3.
 """
 from __future__ import annotations
@@ -26,7 +27,7 @@ from _stats import assert_equivalent
 
 pytestmark = pytest.mark.lammps
 
-SCENE = PlaneShear(grains=800, inertial_number=0.1, strain=6.0, transient_strain=1.0,
+SCENE = PlaneShear(grains=400, inertial_number=0.1, strain=12.0, transient_strain=1.0,
                    dump_strain=0.05, seed=seed(3))
 
 
@@ -44,7 +45,7 @@ def test_tilt_rate_is_the_rate_times_the_current_height(steady):
     """Claim: the velocity jump across the seam (remap v), d(xy)/dt, is rate·L_y of the current
     height, to 0.1 % of the rate (plain erate, of the start height, is off by the height's
     change, ~1-4 % here; the old precision bug halved it). Per frame pair, d(xy)/dt over the
-    pair's mean height. σ ≈ 6e-5 of the rate on 400 grains (≤ tol / 16); false alarm ≤ 1e-3."""
+    pair's mean height. σ ≈ 3-6e-5 of the rate (≤ tol / 16); false alarm ≤ 1e-3."""
     u, _ = steady
     boxes, time = u.trajectory.boxes, u.trajectory.steps * u.trajectory.timestep
     lx, ly, tilt = boxes[:, 0, 0], boxes[:, 1, 1], boxes[:, 1, 0]
@@ -52,6 +53,7 @@ def test_tilt_rate_is_the_rate_times_the_current_height(steady):
     dtilt -= lx[1:] * np.round(dtilt / lx[1:])  # box flips by one L_x
     assert np.ptp(ly) > 0.01 * ly[0]  # the height does change
     rate = estimate(dtilt / np.diff(time) / (0.5 * (ly[1:] + ly[:-1])), warn=False)
+    print(f"\ntilt rate {rate}")
     assert_equivalent(rate, SCENE.shear_rate_value, 1e-3 * SCENE.shear_rate_value,
                       claim="tilt rate / current height")
 
@@ -60,7 +62,8 @@ def test_the_layer_shears_at_the_imposed_rate(steady):
     """Claim: the strips' mean velocity gradient F_xy (Voronoi neighbours, images through the
     seam included) is the imposed rate to 5 %. Frame by frame, the mean over the strips.
     (The slope of the strips' mean v_x says the same but decorrelates over a strain of ~1:
-    n_eff 4.6 over a strain of 5, too few for a t interval.) False alarm <= 1e-3."""
+    n_eff 4.6 over a strain of 5, too few for a t interval.) σ ≈ 0.15 % of the rate with
+    800 grains over a strain of 5 (tol / 34); false alarm <= 1e-3."""
     _, profiles = steady
     shear = estimate(profiles.per_frame["F_xy"].mean(axis=1), warn=False)
     print(f"\nmean F_xy {shear}")
@@ -69,16 +72,17 @@ def test_the_layer_shears_at_the_imposed_rate(steady):
 
 
 @pytest.mark.parametrize("quantity, tolerance, note", [
-    # A 1 % mismatch between the seam's velocity jump and rate·L_y puts about 0.2 rate into
-    # F_xy of the strips at the seam (the jump over a gradient stencil of ~1 d, L_y ~ 28).
-    ("F_xy", 0.25 * SCENE.shear_rate_value, "σ ≈ 0.0037 (0.0084 on 400 grains, strain 2): tol / 6.7"),
+    # A 1.5 % mismatch between the seam's velocity jump and rate·L_y puts about 0.3 rate into
+    # F_xy of the strips at the seam (the jump over a gradient stencil of ~1 d, L_y ~ 20).
+    ("F_xy", 0.3 * SCENE.shear_rate_value, "σ ≈ 0.0038 (0.0084 over a strain of 2), n_eff ~ 37: tol / 7.9"),
     # The y control of fix deform opened and closed the seam layer (Z 0.1-0.3 lower there).
-    ("phi", 0.02, "σ ≈ 0.0017 (0.0038 on 400 grains, strain 2): tol / 12"),
+    ("phi", 0.02, "σ ≈ 0.0017 (0.0038 over a strain of 2): tol / 12"),
 ])
 def test_seam_strips_are_like_the_bulk(steady, quantity, tolerance, note):
     """Claim: frame by frame, the two strips at the seam against the mean of the others differ
-    by less than the tolerance (F_xy: 0.25 rate; phi: 0.02); expected σ in ``note``; false
+    by less than the tolerance (F_xy: 0.3 rate; phi: 0.02); expected σ in ``note``; false
     alarm ≤ 1e-3 each."""
     values = steady[1].per_frame[quantity]
     gap = estimate(values[:, [0, -1]].mean(axis=1) - values[:, 1:-1].mean(axis=1), warn=False)
+    print(f"\n{quantity} seam gap {gap}")
     assert_equivalent(gap, 0.0, tolerance, claim=f"{quantity} at the seam minus the bulk ({note})")

@@ -24,10 +24,10 @@ from lmpgran.lammps_env import lammps_module, lmp_executable
 from lmpgran.scenes.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
 from lmpgran.analysis.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
 from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
-from lmpgran.stats import estimate
+from lmpgran.stats import Estimate, estimate
 from lmpgran.scenes.walls import FLOW, wall_layout
 
-from _stats import assert_equivalent
+from _stats import assert_equivalent, difference
 from _seed import seed
 
 #: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
@@ -254,6 +254,22 @@ def pf(tmp_path_factory):
     return run(PF, tmp_path_factory.mktemp("pf") / "run", progress=False)
 
 
+def flux_centroid(result, scene):
+    """Per steady profile block, the x-momentum-weighted mean height of the flowing grains
+    between the walls' centre lines, as a fraction of the steady gap: its estimate."""
+    layout = wall_layout(scene)
+    strips = read_strips(result.workdir / "profiles.dat")
+    first = result.record["steady_state"]["from_time"] / scene.timestep + scene.profile_every - 1e-6
+    gap = result.steady["gap"].mean
+    centroids = []
+    for _, block in strips[strips["step"] >= first].groupby("step"):
+        y = block["y_box"].to_numpy() - layout.bottom_line
+        px = block["px"].to_numpy()
+        inside = (y > 0) & (y < gap)
+        centroids.append((px[inside] * y[inside]).sum() / px[inside].sum() / gap)
+    return estimate(centroids, warn=False)
+
+
 def weight_per_length(result):
     return result.record["scene_derived"]["flow_weight_per_length"]
 
@@ -272,29 +288,42 @@ def test_steady_state_is_detected_after_the_compaction(request, name):
 @pytest.mark.lammps
 @pytest.mark.parametrize("name", ["psg", "pf"])
 def test_top_wall_holds_its_pressure(request, name):
+    """Claim: the grains push the top wall with the pressure its load imposes (P_w = 1) to 8 %
+    (a load spread on the wrong grains or lost in a resume is off by far more). σ ≈ 1.0-1.1 %
+    on n_eff ~ 150-250 (tol / 7); TOST at ALPHA, false alarm <= 1e-3."""
     result = request.getfixturevalue(name)
-    assert result.steady["top_wall_pressure"].mean == pytest.approx(1.0, rel=0.01)
+    assert_equivalent(result.steady["top_wall_pressure"], 1.0, 0.08, claim=f"{name} top wall pressure")
 
 
 @pytest.mark.lammps
 def test_psg_bottom_wall_carries_wall_pressure_plus_weight(psg):
+    """Claims (TOST at ALPHA, false alarm <= 1e-3 each): the bottom wall carries P_w + the
+    layer's weight (0.76 P_w here) to 0.3 P_w, so a weight lost or counted twice fails (σ ≈
+    0.042 on n_eff ~ 250: tol / 7); the walls' shear stresses balance (no body force along x):
+    tau = -sigma_xy is the same at both walls to 0.12 P_w (σ of the difference ≈ 0.0155:
+    tol / 7.7), positive along the imposed shear. -sigma_xy of the strips is tau on the top
+    wall to 20 % of tau."""
     expected = PSG.wall_pressure + weight_per_length(psg)
-    assert psg.steady["bottom_wall_pressure"].mean == pytest.approx(expected, rel=0.01)
-    # The walls' shear forces balance each other (no body force along x): tau = -sigma_xy is
-    # the same at both walls, positive in the direction of the imposed shear.
-    top, bottom = psg.steady["top_wall_shear"].mean, psg.steady["bottom_wall_shear"].mean
-    assert 0 < top and 0 < bottom and top == pytest.approx(bottom, rel=0.05)
+    assert_equivalent(psg.steady["bottom_wall_pressure"], expected, 0.3, claim="PSG bottom wall pressure")
+    top, bottom = psg.steady["top_wall_shear"], psg.steady["bottom_wall_shear"]
+    assert 0 < top.mean and 0 < bottom.mean
+    assert_equivalent(difference(top, bottom), 0.0, 0.12, claim="PSG top minus bottom wall shear")
 
 
 @pytest.mark.lammps
 def test_pf_wall_shear_stress_balances_gravity(pf):
     # Total body force over the two walls: each carries W / (2 L_x). tau = -sigma_xy has the
     # sign of the shear rate: > 0 at the bottom wall, < 0 at the top one.
+    # Claims (TOST at ALPHA, false alarm <= 1e-3 each; σ ≈ 0.011-0.023 on n_eff ~ 150): the
+    # two walls carry the weight (0.95 P_w here) to 0.15 P_w, the top half of it to 0.1 P_w and
+    # the bottom to 0.15 (a weight lost, or carried by one wall, fails), and the bottom wall the top's pressure
+    # P_w = 1 to 0.3 (σ ≈ 0.042: this run resolves no finer; gravity is along x).
     half = weight_per_length(pf) / 2
-    top, bottom = pf.steady["top_wall_shear"].mean, pf.steady["bottom_wall_shear"].mean
-    assert bottom - top == pytest.approx(2 * half, rel=0.02)
-    assert -top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
-    assert pf.steady["bottom_wall_pressure"].mean == pytest.approx(1.0, rel=0.02)
+    top, bottom = pf.steady["top_wall_shear"], pf.steady["bottom_wall_shear"]
+    assert_equivalent(difference(bottom, top), 2 * half, 0.15, claim="PF wall shear stresses against the weight")
+    assert_equivalent(Estimate(-top.mean, top.error, top.inefficiency, top.n_eff), half, 0.1, claim="PF top wall shear")
+    assert_equivalent(bottom, half, 0.15, claim="PF bottom wall shear")
+    assert_equivalent(pf.steady["bottom_wall_pressure"], 1.0, 0.3, claim="PF bottom wall pressure")
 
 
 #: The momentum-balance checks average the profile blocks in this many groups: a stress's
@@ -327,25 +356,23 @@ def balance(result, scene):
     return y[inside], series, grouped(above) * scene.gravity / scene.width, sigma_yy
 
 
-#: The momentum balance holds to this fraction (of the stress scale) on the layer's average and
-#: on its trend across the layer. The per-strip deviations have error bars of 0.7-2.4 % in these
-#: runs (the momentum the grains below a plane gain or lose over the window), too wide for a
-#: per-strip claim at 2 % with a stated false-alarm rate; the layer's mean and trend are not.
-BALANCE_TOLERANCE = 0.02
-
-
-def assert_balanced(y, departure, scale, what):
+def assert_balanced(y, departure, scale, what, tolerance, *, level=True):
     """Claim: the departure of a strip stress from the momentum balance (``departure``: groups
-    x strips, in stress units) averages to within BALANCE_TOLERANCE x ``scale`` over the layer,
-    and its linear trend from one wall to the other is within the same fraction. Each is a TOST
-    at the suite's ALPHA on the series over BALANCE_GROUPS groups."""
+    x strips, in stress units) averages to within ``tolerance`` x ``scale`` over the layer (when
+    ``level``: a departure measured from the layer's own mean has none), and its linear trend
+    from one wall to the other is within the same fraction. Each is a TOST at the suite's ALPHA
+    on the series over BALANCE_GROUPS groups (n_eff ~ 20: the error bar must be <= tol / 7.5).
+
+    Per strip the departures have error bars of 0.7-2.4 % in these runs (the momentum the
+    grains below a plane gain or lose over the window): a per-strip claim at 2 % with a false-
+    alarm rate of 1e-3 would need runs 10-60 times longer than the suite can afford."""
     relative = np.asarray(departure) / scale
     fraction = (y - y.min()) / (y.max() - y.min()) - 0.5
-    level = estimate(relative.mean(1), warn=False)
     trend = estimate(np.polyfit(fraction, relative.T, 1)[0], warn=False)
-    print(f"\n{what}: level {level}, trend {trend}")
-    assert_equivalent(level, 0.0, BALANCE_TOLERANCE, claim=f"{what}: the layer's mean departure")
-    assert_equivalent(trend, 0.0, BALANCE_TOLERANCE, claim=f"{what}: the departure's trend wall to wall")
+    if level:
+        assert_equivalent(estimate(relative.mean(1), warn=False), 0.0, tolerance,
+                          claim=f"{what}: the layer's mean departure")
+    assert_equivalent(trend, 0.0, tolerance, claim=f"{what}: the departure's trend wall to wall")
 
 
 @pytest.mark.lammps
@@ -354,13 +381,17 @@ def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
     # sigma_yy(y) = P_w + the weight above y, and sigma_xy is uniform.
     y, series, weight_above, sigma_yy = balance(psg, PSG)
     exact = PSG.wall_pressure + weight_above
-    assert_balanced(y, series["sigma_yy"] - exact, exact.mean(0), "PSG sigma_yy - (P_w + weight above)")
+    # The weight varies sigma_yy by 43 % across the layer: 5 % catches a weight lost, halved or
+    # shifted by a strip. σ: level 0.6 %, trend 0.4 % (tol / 8).
+    assert_balanced(y, series["sigma_yy"] - exact, exact.mean(0), "PSG sigma_yy - (P_w + weight above)", 0.05)
     shear = psg.steady["top_wall_shear"]
     uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
-    assert_balanced(y, series["sigma_xy"] - uniform, abs(shear.mean), "PSG sigma_xy - its layer mean")
+    # Uniform to 15 % of tau from wall to wall (σ of the trend 1.7 %: tol / 8.8).
+    assert_balanced(y, series["sigma_xy"] - uniform, abs(shear.mean), "PSG sigma_xy - its layer mean", 0.15,
+                    level=False)
     # ... and tau = -sigma_xy is the shear stress on the top wall (the sign convention).
     level = estimate(-series["sigma_xy"].mean(1), warn=False)
-    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
+    assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PSG -sigma_xy against tau")
     # The table's strips are these, with their error bars.
     rows = psg.profiles.set_index(psg.profiles["y"].round(6)).loc[np.round(y, 6)]
     assert np.allclose(rows["sigma_yy"], sigma_yy)
@@ -384,28 +415,32 @@ def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
     shear = pf.steady["top_wall_shear"]
     carried = series["sigma_xy"] + weight_above
     uniform = np.repeat(carried.mean(1, keepdims=True), len(y), axis=1)
-    assert_balanced(y, carried - uniform, abs(shear.mean), "PF sigma_xy + weight above - its layer mean")
+    # Without the weight above, the trend would be 2 (the weight over the wall shear): 40 %
+    # catches a weight lost or halved (σ of the trend 4.4 %: tol / 9).
+    assert_balanced(y, carried - uniform, abs(shear.mean), "PF sigma_xy + weight above - its layer mean", 0.4,
+                    level=False)
     # ... and that constant is -tau on the top wall (tau = -sigma_xy, the sign convention).
     level = estimate(-carried.mean(1), warn=False)
-    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
-    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w")
+    assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PF -(sigma_xy + weight) against tau")
+    # Uniform at P_w to 12 % (σ: level 1.1 %, trend 1.5 %: tol / 8).
+    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w", 0.12)
 
 
 @pytest.mark.lammps
 def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
     w = windows(pf.profiles)
-    # Away from the walls the slope of sigma_xy is phi rho g with the strips' area fraction:
-    # 1.03 +- 0.02 times it here; within 2%, or 2 error bars where those are wider.
+    """Claims (TOST at ALPHA, false alarm <= 1e-3 each): away from the walls the slope of
+    sigma_xy is phi rho g with the strips' area fraction, to 20 % (1.02 ± 0.023 of it at
+    offset 0; without the weight it would be 0); the flow is symmetric about the mid-plane: the
+    flux-weighted centroid of v_x lies at mid-gap to 3 % of the gap (half a grain; σ ≈ 0.36 %
+    on n_eff 23: tol / 8)."""
     y, series, _, _ = balance(pf, PF)
     inner = (y >= w["y"].min()) & (y <= w["y"].max())
-    slopes = estimate([np.polyfit(y[inner], group[inner], 1)[0] for group in series["sigma_xy"]], warn=False)
     expected = PF.gravity * w["phi"].mean()
-    assert abs(slopes.mean / expected - 1) < max(0.02, 2 * slopes.error / expected)
-    # Velocity symmetric about the mid-plane: compare v_x(y) with v_x(gap - y).
-    flow = pf.profiles[pf.profiles["flow"]]
-    gap = pf.steady["gap"].mean
-    mirrored = np.interp(gap - flow["y"], flow["y"], flow["vx"])
-    assert np.abs(mirrored - flow["vx"]).max() < 0.1 * flow["vx"].max()
+    slopes = estimate([np.polyfit(y[inner], group[inner], 1)[0] / expected for group in series["sigma_xy"]],
+                      warn=False)
+    assert_equivalent(slopes, 1.0, 0.2, claim="PF slope of sigma_xy / (phi rho g)")
+    assert_equivalent(flux_centroid(pf, PF), 0.5, 0.03, claim="PF flux centroid / gap")
     # mu vanishes mid-way and I is largest at the walls.
     assert w["mu"].iloc[len(w) // 2] < 0.1 < w["mu"].iloc[0]
 
