@@ -42,14 +42,16 @@ def analyse(root: Path = ROOT) -> dict:
     out["shear_strips"] = {c: [float(v) for v in profile[c]] for c in ("y", "phi", "vx", "shear_rate")}
     F = VelocityGradient(u.atoms).run().results.F
     out["shear_mean_F"] = [float(v) for v in np.nanmean(F, axis=(0, 1)).ravel()]
-    psg = root / "psg"
+    import shutil
+    import tempfile
+
+    scratch = Path(tempfile.mkdtemp(prefix="lmpgran-reference-"))
+    psg = shutil.copytree(root / "psg", scratch / "psg")  # the report writes next to its inputs
     strips = read_strips(psg / "profiles.dat")
     out["psg_strip_sums"] = {c: float(strips[c].sum()) for c in ("count", "mass", "px", "f_x", "f_y")}
     steady, record = wall_report(read_scene(psg), read_thermo(psg / "thermo.dat", WALL_THERMO_COLUMNS), psg)
     out["psg_steady"] = {k: [e.mean, e.error] for k, e in sorted(steady.items())}
-    profiles = record["profiles"] if isinstance(record.get("profiles"), list) else None
-    if profiles is not None:
-        out["psg_profiles"] = profiles
+    shutil.rmtree(scratch, ignore_errors=True)
     return json.loads(json.dumps(out))  # plain floats, as stored
 
 
