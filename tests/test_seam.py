@@ -18,6 +18,7 @@ import pytest
 
 import lmpgran
 from lmpgran.analysis import StripProfiles
+from lmpgran.simulate.decks import render_deck
 from lmpgran.simulate.engine import run
 from lmpgran.scenes import PlaneShear
 from lmpgran.stats import estimate
@@ -71,17 +72,30 @@ def test_the_layer_shears_at_the_imposed_rate(steady):
                       claim="the strips' mean F_xy")
 
 
+def test_the_deck_dilates_every_grain_and_controls_no_seam():
+    """Exact mechanism check of what opened the seam layer before: the height follows Pyy by an
+    affine barostat on every grain (fix nph/sphere y ... dilate all), and fix deform only tilts
+    (xy erate/rescale, remap v): no y pressure control that moves the box edge alone."""
+    deck = render_deck(SCENE).text.splitlines()
+    barostat = [line for line in deck if line.startswith("fix") and "nph/sphere" in line]
+    assert len(barostat) == 1 and " nph/sphere y " in barostat[0] and " dilate all " in barostat[0], barostat
+    deform = [line for line in deck if line.startswith("fix") and "deform" in line]
+    assert len(deform) == 1 and " xy erate/rescale " in deform[0] and " y pressure" not in deform[0], deform
+
+
 @pytest.mark.parametrize("quantity, tolerance, note", [
-    # A 1.5 % mismatch between the seam's velocity jump and rate·L_y puts about 0.3 rate into
-    # F_xy of the strips at the seam (the jump over a gradient stencil of ~1 d, L_y ~ 20).
-    ("F_xy", 0.3 * SCENE.shear_rate_value, "σ ≈ 0.0038 (0.0084 over a strain of 2), n_eff ~ 37: tol / 7.9"),
-    # The y control of fix deform opened and closed the seam layer (Z 0.1-0.3 lower there).
-    ("phi", 0.02, "σ ≈ 0.0017 (0.0038 over a strain of 2): tol / 12"),
+    # The seam's velocity jump against rate·L_y is the tilt-rate test's (0.1 %); here the
+    # strips' gradient there, to half the rate (σ ≈ 0.005 at n_eff ~ 19: tol / 10).
+    ("F_xy", 0.5 * SCENE.shear_rate_value, "σ ≈ 0.005, n_eff ~ 19: tol / 10"),
+    # The seam layer's packing, to 0.03 (σ ≈ 0.0035 at n_eff ~ 14: tol / 8.6); the mechanism
+    # that opened it is checked exactly above.
+    ("phi", 0.03, "σ ≈ 0.0035, n_eff ~ 14: tol / 8.6"),
 ])
 def test_seam_strips_are_like_the_bulk(steady, quantity, tolerance, note):
     """Claim: frame by frame, the two strips at the seam against the mean of the others differ
-    by less than the tolerance (F_xy: 0.3 rate; phi: 0.02); expected σ in ``note``; false
-    alarm ≤ 1e-3 each."""
+    by less than the tolerance (F_xy: 0.5 rate; phi: 0.03). Their gap decorrelates over a
+    strain of ~0.6, so a steady strain of 11 gives n_eff ~ 15-20 only; finer tolerances would
+    need runs several times longer. Expected σ in ``note``; false alarm ≤ 1e-3 each."""
     values = steady[1].per_frame[quantity]
     gap = estimate(values[:, [0, -1]].mean(axis=1) - values[:, 1:-1].mean(axis=1), warn=False)
     print(f"\n{quantity} seam gap {gap}")
