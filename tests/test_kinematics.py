@@ -5,8 +5,10 @@ import MDAnalysis as mda
 import numpy as np
 import pytest
 from _dumps import frame_text, lattice, write_dump
+from _stats import assert_equivalent
 
 import lmpgran
+from lmpgran.stats import estimate
 from lmpgran.analysis import VelocityGradient
 from lmpgran.errors import InputError
 
@@ -124,11 +126,16 @@ def test_multiprocessing_matches_serial(tmp_path):
 
 @pytest.mark.lammps
 def test_real_plane_shear_run_has_the_imposed_mean_gradient(steady_shear):
+    """Claims (TOST at the suite's ALPHA on the per-frame grain means of the steady frames,
+    false alarm <= 1e-3 each): the mean F_xy is the imposed rate to 5 % and the mean F_yx is 0
+    to 5 % of it (σ ~ 0.3 % of the rate over a dozen frames of 1000 grains: tol / 15)."""
     u = lmpgran.load(steady_shear.workdir / steady_shear.record["dump"])
     rate = steady_shear.record["lees_edwards"]["shear_rate"]
     assert u.trajectory.shear_rate == rate
     strain = u.trajectory.steps * u.trajectory.timestep * rate
     steady = np.flatnonzero(strain >= steady_shear.record["scene"]["transient_strain"])
     F = VelocityGradient(u.atoms).run(frames=steady).results.F
-    assert np.nanmean(F[..., 0, 1]) == pytest.approx(rate, rel=0.05)
-    assert abs(np.nanmean(F[..., 1, 0])) < 0.05 * rate
+    f_xy, f_yx = (estimate(np.nanmean(F[..., i, j], axis=1), warn=False) for i, j in ((0, 1), (1, 0)))
+    print(f"\nmean F_xy {f_xy}, F_yx {f_yx}")
+    assert_equivalent(f_xy, rate, 0.05 * rate, claim="mean F_xy of the grains")
+    assert_equivalent(f_yx, 0.0, 0.05 * rate, claim="mean F_yx of the grains")

@@ -5,7 +5,10 @@ import pytest
 import lmpgran
 from lmpgran.analysis.strips import StripProfiles, area_below, strip_areas
 
+from lmpgran.stats import estimate
+
 from _dumps import frame_text, write_dump
+from _stats import assert_equivalent, difference
 
 
 def test_area_below_is_the_circular_segment():
@@ -66,12 +69,16 @@ def test_velocity_profile_is_continuous_across_the_lees_edwards_seam(tmp_path):
 
 @pytest.mark.lammps
 def test_plane_shear_profiles_are_flat(steady_shear):
+    """Claims (Fig. 1d: homogeneous shear), each a TOST at the suite's ALPHA on the per-frame
+    means over the 0.5 d strips of the steady frames (false alarm <= 1e-3 each): the strips'
+    F_xy is the imposed rate to 5 % and F_yx is 0 to 5 % of it (the Voronoi estimator's bias is
+    below 1 %; σ per frame ~1 % of the rate, ~0.3 % over a dozen frames: tol / 15); the strips'
+    solid fraction is the thermo one to 0.01 (σ ~ 1e-3)."""
     u = lmpgran.load(steady_shear.workdir / "dump.lammpstrj")
-    strips = StripProfiles(u.atoms, width=0.5).run(start=4)  # after the start-up transient
-    profile = strips.results.profile
+    per_frame = StripProfiles(u.atoms, width=0.5).run(start=4).results.per_frame  # after the transient
     rate = steady_shear.record["lees_edwards"]["shear_rate"]
-    # Fig. 1d: homogeneous shear, F_xy = rate and F_yx ~ 0 across the layer (strip means of
-    # a dozen frames scatter, so compare the layer means and the spread).
-    assert profile["shear_rate"].mean() == pytest.approx(rate, rel=0.05)
-    assert abs(profile["F_yx"].mean()) < 0.05 * rate
-    assert profile["phi"].mean() == pytest.approx(steady_shear.phi.mean, abs=0.01)
+    f_xy, f_yx, phi = (estimate(per_frame[q].mean(axis=1), warn=False) for q in ("F_xy", "F_yx", "phi"))
+    print(f"\nF_xy {f_xy}, F_yx {f_yx}, phi {phi} against {steady_shear.phi}")
+    assert_equivalent(f_xy, rate, 0.05 * rate, claim="the strips' mean F_xy")
+    assert_equivalent(f_yx, 0.0, 0.05 * rate, claim="the strips' mean F_yx")
+    assert_equivalent(difference(phi, steady_shear.phi), 0.0, 0.01, claim="the strips' phi against thermo")
