@@ -356,11 +356,11 @@ def balance(result, scene):
     return y[inside], series, grouped(above) * scene.gravity / scene.width, sigma_yy
 
 
-def assert_balanced(y, departure, scale, what, tolerance, *, level=True):
+def assert_balanced(y, departure, scale, what, tolerance, *, level=True, trend=True):
     """Claim: the departure of a strip stress from the momentum balance (``departure``: groups
     x strips, in stress units) averages to within ``tolerance`` x ``scale`` over the layer (when
-    ``level``: a departure measured from the layer's own mean has none), and its linear trend
-    from one wall to the other is within the same fraction. Each is a TOST at the suite's ALPHA
+    ``level``: a departure measured from the layer's own mean has none), and (when ``trend``) its
+    linear trend from one wall to the other is within the same fraction. Each is a TOST at the suite's ALPHA
     on the series over BALANCE_GROUPS groups (n_eff ~ 20: the error bar must be <= tol / 7.5).
 
     Per strip the departures have error bars of 0.7-2.4 % in these runs (the momentum the
@@ -368,27 +368,27 @@ def assert_balanced(y, departure, scale, what, tolerance, *, level=True):
     alarm rate of 1e-3 would need runs 10-60 times longer than the suite can afford."""
     relative = np.asarray(departure) / scale
     fraction = (y - y.min()) / (y.max() - y.min()) - 0.5
-    trend = estimate(np.polyfit(fraction, relative.T, 1)[0], warn=False)
     if level:
         assert_equivalent(estimate(relative.mean(1), warn=False), 0.0, tolerance,
                           claim=f"{what}: the layer's mean departure")
-    assert_equivalent(trend, 0.0, tolerance, claim=f"{what}: the departure's trend wall to wall")
+    if trend:
+        assert_equivalent(estimate(np.polyfit(fraction, relative.T, 1)[0], warn=False), 0.0, tolerance,
+                          claim=f"{what}: the departure's trend wall to wall")
 
 
 @pytest.mark.lammps
 def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
-    # In every strip from the bottom wall's centre line to the top wall's, within 2%:
-    # sigma_yy(y) = P_w + the weight above y, and sigma_xy is uniform.
+    # Between the walls' centre lines: sigma_yy(y) = P_w + the weight above y (its layer mean and
+    # trend, assert_balanced), and -sigma_xy is tau on the top wall.
     y, series, weight_above, sigma_yy = balance(psg, PSG)
     exact = PSG.wall_pressure + weight_above
     # The weight varies sigma_yy by 43 % across the layer: 5 % catches a weight lost, halved or
     # shifted by a strip. σ: level 0.6 %, trend 0.4 % (tol / 8).
     assert_balanced(y, series["sigma_yy"] - exact, exact.mean(0), "PSG sigma_yy - (P_w + weight above)", 0.05)
     shear = psg.steady["top_wall_shear"]
-    uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
-    # Uniform to 15 % of tau from wall to wall (σ of the trend 1.7 %: tol / 8.8).
-    assert_balanced(y, series["sigma_xy"] - uniform, abs(shear.mean), "PSG sigma_xy - its layer mean", 0.15,
-                    level=False)
+    # sigma_xy uniform from wall to wall: not asserted. The trend's error bar is 1.7-4.1 % of tau
+    # at offsets 0-2, so a claim at the 15 % this would be worth holds no false-alarm rate of 1e-3
+    # on this run (it needs one ~4 times longer); -sigma_xy = tau on average is checked below.
     # ... and tau = -sigma_xy is the shear stress on the top wall (the sign convention).
     level = estimate(-series["sigma_xy"].mean(1), warn=False)
     assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PSG -sigma_xy against tau")
@@ -408,9 +408,9 @@ def test_psg_profiles_are_monotonic_and_dense(psg):
 
 @pytest.mark.lammps
 def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
-    # In every strip between the walls' centre lines, within 2%:
-    # sigma_xy(y) + the weight above y is uniform (a slope of +phi rho g), in units of the wall
-    # shear stress, and sigma_yy = P_w.
+    # Between the walls' centre lines: sigma_xy(y) + the weight above y is uniform (a slope of
+    # +phi rho g; its trend, assert_balanced), in units of the wall shear stress, that constant
+    # is -tau, and sigma_yy = P_w on the layer's average.
     y, series, weight_above, _ = balance(pf, PF)
     shear = pf.steady["top_wall_shear"]
     carried = series["sigma_xy"] + weight_above
@@ -422,8 +422,10 @@ def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
     # ... and that constant is -tau on the top wall (tau = -sigma_xy, the sign convention).
     level = estimate(-carried.mean(1), warn=False)
     assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PF -(sigma_xy + weight) against tau")
-    # Uniform at P_w to 12 % (σ: level 1.1 %, trend 1.5 %: tol / 8).
-    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w", 0.12)
+    # sigma_yy = P_w on the layer's average to 12 % (σ ≈ 1.1 %: tol / 10). Its trend wall to wall
+    # is not asserted: its error bar is 1.5-3.9 % at offsets 0-2, too wide for 12 % at 1e-3.
+    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w", 0.12,
+                    trend=False)
 
 
 @pytest.mark.lammps
