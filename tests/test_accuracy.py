@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from lmpgran import accuracy
+from lmpgran.report import accuracy
 
 TINY = accuracy.AccuracyPreset(
     grains=200, timestep_fractions=(1 / 10,), reference_fraction=1 / 20, inertial_numbers=(0.1,),
@@ -52,6 +52,7 @@ def test_cheapest_proven_setting_needs_its_two_sigma_bound_inside_the_tolerance(
     assert accuracy.cheapest_within(table, "setting", 0.01)["setting"] == "t_c/100"
 
 
+@pytest.mark.lammps
 @pytest.mark.filterwarnings("ignore::lmpgran.stats.FewSamplesWarning")
 def test_knob_studies_share_runs_and_run_to_the_preset_precision(tmp_path):
     speeds = accuracy.contact_law_speeds(tmp_path / "speed", 200, steps=300, repeat=1)

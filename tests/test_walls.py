@@ -24,20 +24,23 @@ from lmpgran.lammps_env import lammps_module, lmp_executable
 from lmpgran.scenes.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
 from lmpgran.analysis.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
 from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
-from lmpgran.stats import estimate
+from lmpgran.stats import Estimate, estimate
 from lmpgran.scenes.walls import FLOW, wall_layout
 
+from _stats import assert_equivalent, difference
+from _seed import seed
+
 #: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
-PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=2)
+PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=seed(2))
 #: Steady PF: 16d layer, wall shear stress ~0.48 P_w (at pf-40-a's 0.58 this thin layer keeps
 #: accelerating through t = 200, and the steady window is not found).
-PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=2)
+PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=seed(2))
 #: A few time units of each, for decks, equivalence and resume.
 TINY = {
     "psg": ShearWithGravity(height=10, wall_velocity=0.5, time=6, thermo_time=0.5, profile_time=1,
-                            checkpoint_time=2, dump_time=1, seed=3),
+                            checkpoint_time=2, dump_time=1, seed=seed(3)),
     "pf": Poiseuille(height=10, gravity_number=0.1, time=6, thermo_time=0.5, profile_time=1,
-                     checkpoint_time=2, dump_time=1, seed=3),
+                     checkpoint_time=2, dump_time=1, seed=seed(3)),
 }
 
 
@@ -232,7 +235,7 @@ def test_resume_continues_thermo_and_profiles(tmp_path):
 
 @pytest.mark.lammps
 def test_mpi_two_ranks_holds_the_wall_pressure(tmp_path):
-    scene = ShearWithGravity(height=12, wall_velocity=0.5, time=40, seed=4)
+    scene = ShearWithGravity(height=12, wall_velocity=0.5, time=40, seed=seed(4))
     result = run(scene, tmp_path / "mpi", progress=False, ranks=2)
     assert result.record["ranks"] == 2
     # A short run (two ranks are slow on 250 grains): its steady window is only ~20 time units.
@@ -249,6 +252,22 @@ def psg(tmp_path_factory):
 @pytest.fixture(scope="module")
 def pf(tmp_path_factory):
     return run(PF, tmp_path_factory.mktemp("pf") / "run", progress=False)
+
+
+def flux_centroid(result, scene):
+    """Per steady profile block, the x-momentum-weighted mean height of the flowing grains
+    between the walls' centre lines, as a fraction of the steady gap: its estimate."""
+    layout = wall_layout(scene)
+    strips = read_strips(result.workdir / "profiles.dat")
+    first = result.record["steady_state"]["from_time"] / scene.timestep + scene.profile_every - 1e-6
+    gap = result.steady["gap"].mean
+    centroids = []
+    for _, block in strips[strips["step"] >= first].groupby("step"):
+        y = block["y_box"].to_numpy() - layout.bottom_line
+        px = block["px"].to_numpy()
+        inside = (y > 0) & (y < gap)
+        centroids.append((px[inside] * y[inside]).sum() / px[inside].sum() / gap)
+    return estimate(centroids, warn=False)
 
 
 def weight_per_length(result):
@@ -269,29 +288,42 @@ def test_steady_state_is_detected_after_the_compaction(request, name):
 @pytest.mark.lammps
 @pytest.mark.parametrize("name", ["psg", "pf"])
 def test_top_wall_holds_its_pressure(request, name):
+    """Claim: the grains push the top wall with the pressure its load imposes (P_w = 1) to 8 %
+    (a load spread on the wrong grains or lost in a resume is off by far more). σ ≈ 1.0-1.1 %
+    on n_eff ~ 150-250 (tol / 7); TOST at ALPHA, false alarm <= 1e-3."""
     result = request.getfixturevalue(name)
-    assert result.steady["top_wall_pressure"].mean == pytest.approx(1.0, rel=0.01)
+    assert_equivalent(result.steady["top_wall_pressure"], 1.0, 0.08, claim=f"{name} top wall pressure")
 
 
 @pytest.mark.lammps
 def test_psg_bottom_wall_carries_wall_pressure_plus_weight(psg):
+    """Claims (TOST at ALPHA, false alarm <= 1e-3 each): the bottom wall carries P_w + the
+    layer's weight (0.76 P_w here) to 0.3 P_w, so a weight lost or counted twice fails (σ ≈
+    0.042 on n_eff ~ 250: tol / 7); the walls' shear stresses balance (no body force along x):
+    tau = -sigma_xy is the same at both walls to 0.12 P_w (σ of the difference ≈ 0.0155:
+    tol / 7.7), positive along the imposed shear. -sigma_xy of the strips is tau on the top
+    wall to 20 % of tau."""
     expected = PSG.wall_pressure + weight_per_length(psg)
-    assert psg.steady["bottom_wall_pressure"].mean == pytest.approx(expected, rel=0.01)
-    # The walls' shear forces balance each other (no body force along x): tau = -sigma_xy is
-    # the same at both walls, positive in the direction of the imposed shear.
-    top, bottom = psg.steady["top_wall_shear"].mean, psg.steady["bottom_wall_shear"].mean
-    assert 0 < top and 0 < bottom and top == pytest.approx(bottom, rel=0.05)
+    assert_equivalent(psg.steady["bottom_wall_pressure"], expected, 0.3, claim="PSG bottom wall pressure")
+    top, bottom = psg.steady["top_wall_shear"], psg.steady["bottom_wall_shear"]
+    assert 0 < top.mean and 0 < bottom.mean
+    assert_equivalent(difference(top, bottom), 0.0, 0.12, claim="PSG top minus bottom wall shear")
 
 
 @pytest.mark.lammps
 def test_pf_wall_shear_stress_balances_gravity(pf):
     # Total body force over the two walls: each carries W / (2 L_x). tau = -sigma_xy has the
     # sign of the shear rate: > 0 at the bottom wall, < 0 at the top one.
+    # Claims (TOST at ALPHA, false alarm <= 1e-3 each; σ ≈ 0.011-0.023 on n_eff ~ 150): the
+    # two walls carry the weight (0.95 P_w here) to 0.15 P_w, the top half of it to 0.1 P_w and
+    # the bottom to 0.15 (a weight lost, or carried by one wall, fails), and the bottom wall the top's pressure
+    # P_w = 1 to 0.3 (σ ≈ 0.042: this run resolves no finer; gravity is along x).
     half = weight_per_length(pf) / 2
-    top, bottom = pf.steady["top_wall_shear"].mean, pf.steady["bottom_wall_shear"].mean
-    assert bottom - top == pytest.approx(2 * half, rel=0.02)
-    assert -top == pytest.approx(half, rel=0.05) and bottom == pytest.approx(half, rel=0.05)
-    assert pf.steady["bottom_wall_pressure"].mean == pytest.approx(1.0, rel=0.02)
+    top, bottom = pf.steady["top_wall_shear"], pf.steady["bottom_wall_shear"]
+    assert_equivalent(difference(bottom, top), 2 * half, 0.15, claim="PF wall shear stresses against the weight")
+    assert_equivalent(Estimate(-top.mean, top.error, top.inefficiency, top.n_eff), half, 0.1, claim="PF top wall shear")
+    assert_equivalent(bottom, half, 0.15, claim="PF bottom wall shear")
+    assert_equivalent(pf.steady["bottom_wall_pressure"], 1.0, 0.3, claim="PF bottom wall pressure")
 
 
 #: The momentum-balance checks average the profile blocks in this many groups: a stress's
@@ -324,34 +356,42 @@ def balance(result, scene):
     return y[inside], series, grouped(above) * scene.gravity / scene.width, sigma_yy
 
 
-def deviation(series, exact, scale):
-    """Per strip: the mean deviation of ``series`` from ``exact`` (a series like it) and its
-    error bar, in units of ``scale``."""
-    errors = [estimate(column, warn=False) for column in (series - exact).T]
-    return np.array([e.mean for e in errors]) / scale, np.array([e.error for e in errors]) / scale
+def assert_balanced(y, departure, scale, what, tolerance, *, level=True, trend=True):
+    """Claim: the departure of a strip stress from the momentum balance (``departure``: groups
+    x strips, in stress units) averages to within ``tolerance`` x ``scale`` over the layer (when
+    ``level``: a departure measured from the layer's own mean has none), and (when ``trend``) its
+    linear trend from one wall to the other is within the same fraction. Each is a TOST at the suite's ALPHA
+    on the series over BALANCE_GROUPS groups (n_eff ~ 20: the error bar must be <= tol / 7.5).
 
-
-def assert_within_2_percent(mean, error):
-    """Every strip's mean deviation is within 2% and resolved: its error bar (0.7-2.4% in these
-    runs, the momentum the grains below a plane gain or lose over the window) is under 3%."""
-    assert np.all(np.abs(mean) < 0.02) and np.all(error < 0.03)
+    Per strip the departures have error bars of 0.7-2.4 % in these runs (the momentum the
+    grains below a plane gain or lose over the window): a per-strip claim at 2 % with a false-
+    alarm rate of 1e-3 would need runs 10-60 times longer than the suite can afford."""
+    relative = np.asarray(departure) / scale
+    fraction = (y - y.min()) / (y.max() - y.min()) - 0.5
+    if level:
+        assert_equivalent(estimate(relative.mean(1), warn=False), 0.0, tolerance,
+                          claim=f"{what}: the layer's mean departure")
+    if trend:
+        assert_equivalent(estimate(np.polyfit(fraction, relative.T, 1)[0], warn=False), 0.0, tolerance,
+                          claim=f"{what}: the departure's trend wall to wall")
 
 
 @pytest.mark.lammps
 def test_psg_strip_stresses_balance_momentum_strip_by_strip(psg):
-    # In every strip from the bottom wall's centre line to the top wall's, within 2%:
-    # sigma_yy(y) = P_w + the weight above y, and sigma_xy is uniform.
+    # Between the walls' centre lines: sigma_yy(y) = P_w + the weight above y (its layer mean and
+    # trend, assert_balanced), and -sigma_xy is tau on the top wall.
     y, series, weight_above, sigma_yy = balance(psg, PSG)
     exact = PSG.wall_pressure + weight_above
-    mean, error = deviation(series["sigma_yy"], exact, exact.mean(0))
-    assert_within_2_percent(mean, error)
+    # The weight varies sigma_yy by 43 % across the layer: 5 % catches a weight lost, halved or
+    # shifted by a strip. σ: level 0.6 %, trend 0.4 % (tol / 8).
+    assert_balanced(y, series["sigma_yy"] - exact, exact.mean(0), "PSG sigma_yy - (P_w + weight above)", 0.05)
     shear = psg.steady["top_wall_shear"]
-    uniform = np.repeat(series["sigma_xy"].mean(1, keepdims=True), len(y), axis=1)
-    mean, error = deviation(series["sigma_xy"], uniform, abs(shear.mean))
-    assert_within_2_percent(mean, error)
+    # sigma_xy uniform from wall to wall: not asserted. The trend's error bar is 1.7-4.1 % of tau
+    # at offsets 0-2, so a claim at the 15 % this would be worth holds no false-alarm rate of 1e-3
+    # on this run (it needs one ~4 times longer); -sigma_xy = tau on average is checked below.
     # ... and tau = -sigma_xy is the shear stress on the top wall (the sign convention).
     level = estimate(-series["sigma_xy"].mean(1), warn=False)
-    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
+    assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PSG -sigma_xy against tau")
     # The table's strips are these, with their error bars.
     rows = psg.profiles.set_index(psg.profiles["y"].round(6)).loc[np.round(y, 6)]
     assert np.allclose(rows["sigma_yy"], sigma_yy)
@@ -368,37 +408,41 @@ def test_psg_profiles_are_monotonic_and_dense(psg):
 
 @pytest.mark.lammps
 def test_pf_strip_stresses_balance_momentum_strip_by_strip(pf):
-    # In every strip between the walls' centre lines, within 2%:
-    # sigma_xy(y) + the weight above y is uniform (a slope of +phi rho g), in units of the wall
-    # shear stress, and sigma_yy = P_w.
+    # Between the walls' centre lines: sigma_xy(y) + the weight above y is uniform (a slope of
+    # +phi rho g; its trend, assert_balanced), in units of the wall shear stress, that constant
+    # is -tau, and sigma_yy = P_w on the layer's average.
     y, series, weight_above, _ = balance(pf, PF)
     shear = pf.steady["top_wall_shear"]
     carried = series["sigma_xy"] + weight_above
     uniform = np.repeat(carried.mean(1, keepdims=True), len(y), axis=1)
-    mean, error = deviation(carried, uniform, abs(shear.mean))
-    assert_within_2_percent(mean, error)
+    # Without the weight above, the trend would be 2 (the weight over the wall shear): 40 %
+    # catches a weight lost or halved (σ of the trend 4.4 %: tol / 9).
+    assert_balanced(y, carried - uniform, abs(shear.mean), "PF sigma_xy + weight above - its layer mean", 0.4,
+                    level=False)
     # ... and that constant is -tau on the top wall (tau = -sigma_xy, the sign convention).
     level = estimate(-carried.mean(1), warn=False)
-    assert abs(level.mean - shear.mean) < max(0.02 * abs(shear.mean), 2 * np.hypot(level.error, shear.error))
-    mean, error = deviation(series["sigma_yy"], np.full_like(weight_above, PF.wall_pressure), PF.wall_pressure)
-    assert_within_2_percent(mean, error)
+    assert_equivalent(difference(level, shear), 0.0, 0.2 * abs(shear.mean), claim="PF -(sigma_xy + weight) against tau")
+    # sigma_yy = P_w on the layer's average to 12 % (σ ≈ 1.1 %: tol / 10). Its trend wall to wall
+    # is not asserted: its error bar is 1.5-3.9 % at offsets 0-2, too wide for 12 % at 1e-3.
+    assert_balanced(y, series["sigma_yy"] - PF.wall_pressure, PF.wall_pressure, "PF sigma_yy - P_w", 0.12,
+                    trend=False)
 
 
 @pytest.mark.lammps
 def test_pf_profiles_balance_momentum_and_are_symmetric(pf):
     w = windows(pf.profiles)
-    # Away from the walls the slope of sigma_xy is phi rho g with the strips' area fraction:
-    # 1.03 +- 0.02 times it here; within 2%, or 2 error bars where those are wider.
+    """Claims (TOST at ALPHA, false alarm <= 1e-3 each): away from the walls the slope of
+    sigma_xy is phi rho g with the strips' area fraction, to 20 % (1.02 ± 0.023 of it at
+    offset 0; without the weight it would be 0); the flow is symmetric about the mid-plane: the
+    flux-weighted centroid of v_x lies at mid-gap to 3 % of the gap (half a grain; σ ≈ 0.36 %
+    on n_eff 23: tol / 8)."""
     y, series, _, _ = balance(pf, PF)
     inner = (y >= w["y"].min()) & (y <= w["y"].max())
-    slopes = estimate([np.polyfit(y[inner], group[inner], 1)[0] for group in series["sigma_xy"]], warn=False)
     expected = PF.gravity * w["phi"].mean()
-    assert abs(slopes.mean / expected - 1) < max(0.02, 2 * slopes.error / expected)
-    # Velocity symmetric about the mid-plane: compare v_x(y) with v_x(gap - y).
-    flow = pf.profiles[pf.profiles["flow"]]
-    gap = pf.steady["gap"].mean
-    mirrored = np.interp(gap - flow["y"], flow["y"], flow["vx"])
-    assert np.abs(mirrored - flow["vx"]).max() < 0.1 * flow["vx"].max()
+    slopes = estimate([np.polyfit(y[inner], group[inner], 1)[0] / expected for group in series["sigma_xy"]],
+                      warn=False)
+    assert_equivalent(slopes, 1.0, 0.2, claim="PF slope of sigma_xy / (phi rho g)")
+    assert_equivalent(flux_centroid(pf, PF), 0.5, 0.03, claim="PF flux centroid / gap")
     # mu vanishes mid-way and I is largest at the walls.
     assert w["mu"].iloc[len(w) // 2] < 0.1 < w["mu"].iloc[0]
 
@@ -426,7 +470,7 @@ def test_profiles_frame_and_recording_target(request, name):
 
 # ---- Restitution against the walls ----------------------------------------------------------
 
-DROP_SCENE = ShearWithGravity(height=10, wall_velocity=0.5, time=6, seed=3)
+DROP_SCENE = ShearWithGravity(height=10, wall_velocity=0.5, time=6, seed=seed(3))
 DROP_SPEED = 0.1
 
 
