@@ -12,6 +12,7 @@ tracked files changed (staged or not) count, untracked files do not.
 """
 from __future__ import annotations
 
+import importlib
 import os
 import platform
 import re
@@ -87,8 +88,8 @@ def commit_from_version(version: str | None) -> dict:
 
 def _built_state() -> dict:
     """The commit an installed copy was built from: ``_version.py``, else its version string."""
-    try:
-        from . import _version  # noqa: PLC0415  (written at build time; absent in a bare tree)
+    try:  # written at build time by setuptools-scm; absent in a bare source tree
+        _version = importlib.import_module(f"{__package__}._version")
     except ImportError:
         return commit_from_version(__version__)
     node = getattr(_version, "commit", None) or ""

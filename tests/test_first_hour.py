@@ -161,7 +161,7 @@ from lmpgran.rundir import RunDir
 
 @pytest.mark.parametrize("mean, error, text", [
     (0.7827, 0.0009721, "0.78270 ± 0.00097"), (1.0, 0.003226, "1.0000 ± 0.0032"),
-    (0.3853, 0.003748, "0.3853 ± 0.0037"), (123.4, 15.0, "123 ± 15"), (0.5, float("nan"), "0.5"),
+    (0.3853, 0.003748, "0.3853 ± 0.0037"), (123.4, 15.0, "123 ± 15"), (0.5, float("nan"), "0.5 (no error bar)"),
     (None, None, "-"),
 ])
 def test_plus_minus(mean, error, text):
@@ -174,9 +174,11 @@ def _fake_run(path, *, complete=False, outcome="complete", steps=1000, grains=50
     rundir = RunDir(path)
     rundir.write_scene(scene.to_dict())
     rundir.record_execution({"start": "t0", "first_step": 0, "steps_run": steps, "ranks": 2,
-                             "core_seconds": 7200.0, "outcome": outcome})
+                             "wall_seconds": 3600.0, "core_seconds": 7200.0, "outcome": outcome})
     if complete:
-        rundir.write_record({"status": "complete", "steady": {"mu": {"mean": 0.3853, "error": 0.003748}}})
+        rundir.write_record({"status": "complete", "scene": scene.to_dict(), "wall_seconds": 3600.0, "ranks": 2,
+                             "steady": {"mu": {"mean": 0.3853, "error": 0.003748, "inefficiency": 3.0,
+                                               "n_eff": 40.0}}})
     return scene
 
 
@@ -189,11 +191,21 @@ def test_runs_lists_scene_state_progress_mu_and_cost(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["run", "scene", "state", "progress", "mu", "core-hours"]
     a, b, c = lines[1:4]
-    assert a.split()[:4] == ["a", "plane-shear", f"I={scene.inertial_number_value:g}", "N=500"]
+    assert a.split()[:3] == ["a", "plane-shear", f"I{scene.inertial_number_value:g}-N500"]  # the kind's label
     assert "complete" in a and "strain 1 / 1" in a and "0.3853 ± 0.0037" in a and a.endswith("2")
     assert b.startswith("c ") and "failed (LammpsError)" in b
     assert c.startswith("study/jobs/b") and "stopped" in c
     assert lines[-1] == f"3 run(s) under {tmp_path}, 1 complete"
+
+
+def test_runs_shows_a_torn_record_in_its_row_and_goes_on(tmp_path, capsys):
+    _fake_run(tmp_path / "a", complete=True)
+    _fake_run(tmp_path / "b")
+    (tmp_path / "b" / "executions.json").write_text("[1, 2]")
+    assert main(["runs", str(tmp_path)]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert any(r.startswith("a ") and "complete" in r for r in rows)
+    assert any(r.startswith("b ") and "unreadable: " in r for r in rows)
 
 
 def test_runs_without_a_directory(tmp_path, capsys):

@@ -159,7 +159,10 @@ def test_a_max_strain_too_small_is_said_plainly(tmp_path):
     assert not reached["met"] and reached["stopped_by"] == "max_strain" and reached["strain"] == 1.2
     assert reached["relative_error"] > 0.002
     assert result.record["steps_run"] == scene.steps_for(1.2)
-    assert "precision: target 0.2% NOT met: stopped at max_strain 1.2" in result.summary()
+    summary = result.summary()
+    assert "precision: target 0.2% NOT met (relative error of mu" in summary and "stopped at max_strain 1.2" in summary
+    # The reason names n_eff when that fell short too (fewer than 20 independent samples).
+    assert ("n_eff" in summary) == (reached["mu"]["n_eff"] < 20)
 
 
 @pytest.mark.lammps
@@ -333,3 +336,12 @@ def test_next_strain_stops_at_the_target_and_at_the_cap():
     capped = PlaneShear(strain=2.0, transient_strain=0.0, target_error=0.01, max_strain=2.5)
     assert next_strain(capped, thermo) == 2.5
     assert next_strain(dataclasses.replace(capped, strain=2.5), thermo) is None
+
+
+def test_an_unmet_target_says_why():
+    from lmpgran.simulate.precision import unmet_reason
+
+    entry = {"target_error": 0.01, "relative_error": 0.012, "mu": {"n_eff": 14.0}}
+    assert unmet_reason(entry) == "relative error of mu 1.2% > 1% and n_eff 14 < 20"
+    assert unmet_reason({**entry, "relative_error": 0.005}) == "n_eff 14 < 20"
+    assert unmet_reason({**entry, "mu": {"n_eff": 40.0}}) == "relative error of mu 1.2% > 1%"

@@ -18,7 +18,7 @@ from lmpgran.errors import InputError, SimulationError
 from lmpgran.rundir import INSITU_TABLES, RunDir
 from lmpgran.rundir.thermo import read_thermo
 from lmpgran.scenes import PlaneShear
-from lmpgran.simulate import engine
+from lmpgran.simulate import engine, loop
 from lmpgran.simulate.engine import extend, result_of, run
 
 pytestmark = pytest.mark.lammps
@@ -35,7 +35,7 @@ SHORT = PlaneShear(grains=200, inertial_number=0.1, strain=1.0, transient_strain
 KILLER = """
 import os, signal, sys
 from pathlib import Path
-import lmpgran.rundir as rundir
+import lmpgran.rundir.files as rundir  # where the atomic write renames
 from lmpgran.scenes import scene_from_dict
 from lmpgran.simulate.engine import run
 import json
@@ -151,19 +151,19 @@ def test_a_full_disk_mid_run_fails_it_in_one_line_and_the_resume_restores_every_
     last good checkpoint writes every row again."""
     workdir = small_disk / "run"
     engine.prepare_run_directory(SHORT, workdir)
-    real, filler = engine._quick_check, []
+    real, filler = loop._quick_check, []
 
     def quick_check(lmp, scene, natoms):
         real(lmp, scene, natoms)
         if not filler and int(lmp.extract_global("ntimestep")) > SHORT.checkpoint_every:
             filler.append(_fill(small_disk))
 
-    engine._quick_check = quick_check
+    loop._quick_check = quick_check
     try:
         with pytest.raises((SimulationError, OSError)) as caught:
             run(SHORT, workdir, resume=True, progress=False)
     finally:
-        engine._quick_check = real
+        loop._quick_check = real
     failed = caught.value
     message = str(failed) if isinstance(failed, SimulationError) else f"{failed.filename}: {failed.strerror}"
     print(f"full disk: {message}")

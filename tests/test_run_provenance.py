@@ -48,7 +48,9 @@ def killed_and_resumed(tmp_path_factory):
 
     def checkpointed_and_counted():
         entries = rundir.executions()
-        return rundir.checkpoints() and entries and entries[0]["steps_run"] > 0
+        # A checkpoint counts once its record is written (after the rename it follows).
+        committed = [c for c in rundir.checkpoints() if RunDir.checkpoint_record(c).exists()]
+        return committed and entries and entries[0]["steps_run"] > 0
 
     wait_for(checkpointed_and_counted)
     proc.send_signal(signal.SIGKILL)

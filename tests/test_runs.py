@@ -158,12 +158,13 @@ def test_lammps_imports_without_ld_library_path():
 
 def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
     # Equal strips (fractions of the height): their mean stress is the box's, block by block.
-    # The transient is left to the detection on mu; the steady record says where it ended.
+    # The transient is left to the detection (mu, phi, Pxx, Pyy: the latest; never before strain
+    # 0.5); the steady record says where it ended and on which signal.
     scene = PlaneShear(grains=300, inertial_number=0.1, strain=2.0, profile_strain=0.1, seed=seed(5))
     result = run(scene, tmp_path / "profiles", progress=False)
     record = json.loads((result.workdir / "run.json").read_text())
     transient = record["transient"]
-    assert transient["detected"] and transient["signal"] == "mu"
+    assert transient["detected"] and transient["signal"] in ("mu", "phi", "Pxx", "Pyy", "floor")
     assert 0 <= transient["strain"] < scene.strain
     assert transient["steady_strain"] == pytest.approx(result.thermo["strain"].iloc[-1] - transient["strain"])
     # Every steady value carries g and n_eff, and reads back as the same Estimate.
@@ -175,7 +176,8 @@ def test_strip_stress_profiles_add_up_to_the_box_stress(tmp_path):
     assert result.mu == estimate(steady_rows["mu"], warn=False)
     assert transient["n_eff_mu"] == result.mu.n_eff
     assert ("warning" in transient) == (result.mu.n_eff < 20)
-    assert "n_eff=" in result.summary() and "detected on mu" in result.summary()
+    assert "n_eff=" in result.summary()
+    assert ("detected on" in result.summary()) or ("strain floor" in result.summary())
     # Profile tables follow the x / x_err convention; each strip's error is its block series'.
     profiles = result.profiles
     measured = ["sigma_xx", "sigma_yy", "sigma_xy", "mu", "P"]

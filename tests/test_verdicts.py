@@ -5,6 +5,7 @@ noisy profile that crosses μ0."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -244,3 +245,25 @@ def test_a_resolved_creeping_strip_is_scored_and_an_unsheared_one_is_not():
     assert not compare(profile).profile["scored"].iloc[creeping]
     profile.loc[creeping, ["strain", "I_err"]] = [10.0, profile["I"].iloc[creeping]]  # 1σ: not resolved
     assert not compare(profile).profile["scored"].iloc[creeping]
+
+
+def test_a_report_over_unfinished_runs_writes_nothing(tmp_path):
+    """reproduce refuses, naming the runs, before any figure or report.md is written."""
+    from lmpgran.errors import InputError
+    from lmpgran.report.build import reproduce
+    from lmpgran.report.plans import QUICK
+
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match=r"not finished"):
+        reproduce(out, plan=QUICK, run=False, accuracy=False, progress=False)
+    assert not (out / "report.md").exists() and not (out / "figures").exists()
+
+
+def test_refuse_unfinished_names_the_runs(tmp_path):
+    from lmpgran.errors import InputError
+    from lmpgran.report.build import refuse_unfinished
+    from lmpgran.study import load_study
+
+    study = load_study(Path(__file__).resolve().parent.parent / "workflows" / "quick.toml", tmp_path)
+    with pytest.raises(InputError, match=r"^reproduce: 6 run\(s\) of the plan are not finished \(quick/.* and 1 more\)"):
+        refuse_unfinished([study])

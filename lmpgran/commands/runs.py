@@ -51,18 +51,18 @@ def _alive(pid_file: Path) -> bool:
 def describe_run(path: Path) -> dict:
     """One row: scene, state, progress, mu, core-hours (strings for the table)."""
     rundir = RunDir(path)
-    row = {"run": str(path), "scene": "?", "state": "?", "progress": "-", "mu": "-",
-           "core-hours": f"{rundir.core_seconds() / 3600:.2g}"}
+    row = {"run": str(path), "scene": "?", "state": "?", "progress": "-", "mu": "-", "core-hours": "?"}
     try:
         scene = rundir.scene()
-    except InputError:
-        row["state"] = "unreadable"
+        row["scene"] = f"{scene.kind} {scene_kind(scene).label(scene)}"
+        executions = rundir.executions()
+        record = rundir.record() or {}
+        row["core-hours"] = f"{rundir.core_seconds() / 3600:.2g}"
+    except InputError as exc:  # one torn record: this row says so, the listing goes on
+        row["state"] = f"unreadable: {str(exc).split(': ', 1)[-1]}"
         return row
-    row["scene"] = f"{scene.kind} {scene_kind(scene).label(scene)}"
-    executions = rundir.executions()
     last = executions[-1] if executions else {}
     step = max(((e.get("first_step") or 0) + (e.get("steps_run") or 0) for e in executions), default=0)
-    record = rundir.record() or {}
     if record.get("status") == "complete":
         row["state"] = "complete"
         step = record.get("steps_run", step) if not executions else step

@@ -98,8 +98,8 @@ def _run(args) -> int:
 
 
 #: Columns of the results table printed at the end of `study run`, when the jobs have them.
-RESULT_COLUMNS = ("mu", "phi", "I", "ell", "top_wall_shear", "local_log_error", "cooperative_log_error",
-                  "cluster_log_error")
+RESULT_COLUMNS = ("mu", "phi", "I", "ell", "top_wall_shear", "local_log_rms", "cooperative_log_rms",
+                  "cluster_log_rms")
 
 
 def results_table(table) -> str:
@@ -207,13 +207,13 @@ def _analyze(args) -> int:
 
 
 def _estimate(args) -> int:
-    from ..study import estimate
+    from ..study import cost_table
     from ..study.cost import cores, makespan, measured_rate
 
     integer("--cores", args.cores)
     study = _open(args)
     rate, measured = (args.rate, 0) if args.rate else measured_rate(study.root)
-    table = estimate(study, rate)
+    table = cost_table(study, rate)
     source = ("given" if args.rate else f"the median of {measured} finished job(s)" if measured
               else "the reference machine's; no finished job here yet")
     print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core ({source}; "

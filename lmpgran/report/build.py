@@ -94,6 +94,16 @@ def size_fit_or_none(lengths):
         return None
 
 
+def refuse_unfinished(studies) -> None:
+    """An InputError naming the plan's unfinished runs, before any part of a report is written."""
+    missing = [f"{study.name}/{job.label}" for study in studies for job in study.jobs if not run_complete(job)]
+    if missing:
+        shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+        raise InputError(f"reproduce: {len(missing)} run(s) of the plan are not finished ({shown}); no report "
+                         "was written: run them (lmpgran study run FILE, or reproduce without --full), then "
+                         "build the report again")
+
+
 def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: bool = True,
               accuracy: bool = True, progress: bool = True, studies=None, allow_dirty: bool = False) -> Path:
     """Run (or collect) everything behind the paper's results; write ``out/report.md``.
@@ -105,11 +115,12 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     """
     out = Path(out)
     state = check_clean(out, allow_dirty)
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     studies = studies if studies is not None else plan_studies(plan, out)
     studies = run_studies(plan, out, workers=workers, run=run, progress=progress, studies=studies)
+    refuse_unfinished(studies)  # no report from part of the runs: every verdict names its runs
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
     jobs_done = [job for study in studies for job in study.jobs if run_complete(job)]
     if plan.profile_case is None:
         fig1 = profile_run(plan, out, progress=progress)

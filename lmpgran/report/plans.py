@@ -15,7 +15,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..scenes import PlaneShear
 from ..simulate.engine import run
-from ..study import estimate, load_study, run_complete, run_local
+from ..study import cost_table, load_study, run_complete, run_local
 from ..study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's I range for the mu(I) fits, with 1 % of slack at each end: a run set at an end
@@ -75,7 +75,7 @@ def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
     """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate``, and the
     wall time on ``workers`` cores (ideal sharing, but never below the longest job)."""
     rows = [(hours, run_complete(job)) for study in studies
-            for job, hours in zip(study.jobs, estimate(study, plan.rate)["core_hours"])]
+            for job, hours in zip(study.jobs, cost_table(study, plan.rate)["core_hours"])]
     todo = [hours for hours, done in rows if not done]
     remaining = float(sum(todo))
     return {"jobs": len(rows), "unfinished": len(todo), "rate": plan.rate,

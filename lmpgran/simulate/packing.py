@@ -31,7 +31,7 @@ from ..errors import InputError, RunStopped, SimulationError
 from ..identity import key as identity_key
 from ..lammps_env import lammps_module
 from .processes import StopRequest
-from ..rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, sha256, write_json
+from ..rundir import LOCK_FILE, LOG_FILE, PACKING_DATA, exclusive, records, sha256, write_json
 from ..scenes import PlaneShear
 
 PRESSURE_TOLERANCE = 0.02
@@ -242,11 +242,10 @@ def _entry_fault(directory: Path, scene: PlaneShear) -> str | None:
     meta_file, data = directory / PACKING_META, directory / PACKING_DATA
     if not meta_file.exists():
         return f"no {PACKING_META}"
-    try:
-        meta = json.loads(meta_file.read_text())
-    except (OSError, ValueError):
-        return f"{PACKING_META} is not readable JSON"
-    if not isinstance(meta, dict) or meta.get("grains") != scene.grains or meta.get("key") != directory.name:
+    if (bad := records.fault(meta_file, "packing")) is not None:  # torn or mistyped: one line
+        return f"{PACKING_META}: {bad}"
+    meta = json.loads(meta_file.read_text())
+    if meta.get("grains") != scene.grains or meta.get("key") != directory.name:
         return f"{PACKING_META} is not of this packing"
     if not data.exists():
         return f"no {PACKING_DATA}"

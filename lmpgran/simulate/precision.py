@@ -97,8 +97,19 @@ def summary_line(entry: dict) -> str:
     if entry["met"]:
         return (f"precision: target {100 * entry['target_error']:.3g}% met at strain {entry['strain']:.4g} "
                 f"(relative error of mu {reached})")
-    return (f"precision: target {100 * entry['target_error']:.3g}% NOT met: stopped at max_strain "
-            f"{entry['max_strain']:.4g} with a relative error of mu of {reached}; raise max_strain to go on")
+    return (f"precision: target {100 * entry['target_error']:.3g}% NOT met ({unmet_reason(entry)}): stopped at "
+            f"max_strain {entry['max_strain']:.4g}; raise max_strain to go on")
+
+
+def unmet_reason(entry: dict) -> str:
+    """Why a run to a precision fell short: the error, too few independent samples, or both."""
+    reasons = []
+    if not entry["relative_error"] <= entry["target_error"]:
+        reasons.append(f"relative error of mu {100 * entry['relative_error']:.3g}% > {100 * entry['target_error']:.3g}%")
+    n_eff = (entry.get("mu") or {}).get("n_eff", math.nan)
+    if not n_eff >= MIN_INDEPENDENT:
+        reasons.append(f"n_eff {n_eff:.3g} < {MIN_INDEPENDENT}")
+    return " and ".join(reasons) or "unknown"
 
 
 def lengthened(recorded, asked, record: dict | None):

@@ -16,7 +16,7 @@ The package follows a study's life, one module per step:
 from __future__ import annotations
 
 from .collect import RESULTS_DIR, analysis_results, analyze, analyze_job, collect
-from .cost import ATOM_STEPS_PER_CORE_SECOND, estimate, job_cost
+from .cost import ATOM_STEPS_PER_CORE_SECOND, cost_table, job_cost
 from .local import run_local
 from .points import (ANALYSIS_STEPS, DEFAULT_STEPS, MANIFEST, Job, Study, find_study, load_manifest, load_study,
                      open_study, write_manifest)
@@ -27,6 +27,6 @@ from .steps import cluster_length, model_errors, steady_values
 
 __all__ = ["ANALYSIS_STEPS", "ATOM_STEPS_PER_CORE_SECOND", "DEFAULT_STEPS", "MANIFEST", "RESULTS_DIR", "Job",
            "JobState", "Study", "analysis_complete", "analysis_results", "analyze", "analyze_job",
-           "cluster_length", "collect", "estimate", "find_study", "job_cost", "job_states", "last_log_lines", "load_manifest",
+           "cluster_length", "collect", "cost_table", "find_study", "job_cost", "job_states", "last_log_lines", "load_manifest",
            "load_study", "model_errors", "open_study", "run_complete", "run_job", "run_local",
            "scheduler_alive", "steady_values", "write_manifest"]

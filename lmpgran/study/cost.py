@@ -125,7 +125,7 @@ def makespan(hours, workers: int) -> float:
     return max(slots)
 
 
-def estimate(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
+def cost_table(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
     import pandas as pd
 
     positive("rate", rate)  # atom-steps/s per core

@@ -70,7 +70,7 @@ def model_errors(job: Job) -> dict:
     if profile is None:
         raise InputError(f"job {job.label!r}: the models step needs strip profiles; set profile_time")
     result = compare(profile)
-    out = {f"{model}_log_error": float(row.log_rms) for model, row in result.errors.iterrows()}
+    out = {f"{model}_log_rms": float(row.log_rms) for model, row in result.errors.iterrows()}
     out.update(xi_mean=float(result.mean_xi), ell_mean=float(result.mean_ell))
     return out
 
