@@ -225,3 +225,14 @@ def test_an_extended_run_follows_the_straight_run_as_a_resume_does(tmp_path):
     differences = _compare(straight.workdir, tmp_path / "short", step, short)
     bound = _bound(straight.workdir, tmp_path / "short", step, tmp_path / "short" / "log.resume.lammps")
     assert max(differences.values()) <= bound, differences
+
+
+@pytest.mark.lammps
+def test_an_mpi_run_into_a_relative_directory(tmp_path):
+    """The ranks run inside the run directory: a relative --out must still name it (it once
+    pointed at out/out, and mpirun failed with no log)."""
+    done = subprocess.run([sys.executable, "-m", "lmpgran.cli", "run", "plane-shear", "--grains", "200",
+                           "--strain", "0.3", "--seed", str(SEED), "--ranks", "2", "--out", "rel", "--no-progress"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert RunDir(tmp_path / "rel").is_complete() and not (tmp_path / "rel" / "rel").exists()

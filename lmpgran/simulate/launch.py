@@ -145,7 +145,8 @@ class InProcess:
 def worker_argv(rundir: RunDir, *, resume: bool, progress: bool,
                 checkpoint_seconds: float = CHECKPOINT_SECONDS) -> list[str]:
     """The command line of one rank of the chunk loop on ``rundir``."""
-    argv = [sys.executable, "-m", WORKER_MODULE, str(rundir.path), "--checkpoint-seconds",
+    # Absolute: the ranks run in the run directory (cwd), so a relative path would point below it.
+    argv = [sys.executable, "-m", WORKER_MODULE, str(rundir.path.resolve()), "--checkpoint-seconds",
             repr(float(checkpoint_seconds))]
     return argv + (["--resume"] if resume else []) + ([] if progress else ["--no-progress"])
 
