@@ -239,7 +239,7 @@ def test_damaged_cache_entries_are_rebuilt_with_a_warning(tmp_path, capfd):
     damaged_then_rebuilt(lambda: _truncate(entry / "packing.data"), "packing.data is not the file recorded")
     damaged_then_rebuilt(lambda: _flip_bytes(entry / "packing.data"), "checksum differs")
     damaged_then_rebuilt(lambda: (entry / PACKING_META).unlink(), "no packing.json")
-    damaged_then_rebuilt(lambda: (entry / PACKING_META).write_text("{not json"), "not readable JSON")
+    damaged_then_rebuilt(lambda: (entry / PACKING_META).write_text("{not json"), "not valid JSON")
     # A killed builder's temporary directory is cleaned by the next builder of the key.
     stale = entry.parent / f".{entry.name}-killed"
     stale.mkdir()

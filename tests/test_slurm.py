@@ -45,7 +45,8 @@ def _why_not_slurm() -> str | None:
 _REASON = _why_not_slurm()
 if _REASON and os.environ.get("LMPGRAN_REQUIRE_SLURM") == "1":
     raise RuntimeError(f"LMPGRAN_REQUIRE_SLURM=1 but {_REASON}")
-pytestmark = pytest.mark.skipif(_REASON is not None, reason=_REASON or "")
+# Their Slurm jobs run LAMMPS.
+pytestmark = [pytest.mark.skipif(_REASON is not None, reason=_REASON or ""), pytest.mark.lammps]
 
 
 def lmpgran(*args: str, check: bool = True) -> str:
