@@ -150,7 +150,7 @@ def test_full_study_chain_builds_the_report(tmp_path):
 
     report = (root / "report" / "report.md").read_text()
     for heading in ("## Fig. 1(c–d)", "## Fig. 2", "## Local rheology in three forms", "(Fig. 4)",
-                    "## Cluster-size statistics", "## Figs. 6–8", "## ⟨ξ⟩/⟨ℓ⟩ per wall run", "## Verdicts"):
+                    "## Cluster-size statistics", "## Figs. 6–8", "## ⟨ξ⟩ and ⟨ℓ⟩ per wall run", "## Verdicts"):
         assert heading in report
     figures = {p.name for p in (root / "report" / "figures").iterdir()}
     rows = ("psg-60-a", "psg-60-b", "psg-30-a", "psg-30-b", "pf-80-a", "pf-80-b", "pf-40-a", "pf-40-b")

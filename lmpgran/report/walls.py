@@ -134,8 +134,9 @@ def xi_ell_claim(scales: dict, left_out: dict[str, str]) -> Claim:
 
 def section_xi_over_ell(scales: dict, heights: dict[str, float], left_out: dict[str, str]) -> list[str]:
     """⟨ξ⟩ and ⟨ℓ⟩ per run with error bars, beside the null model and the √24 guide."""
-    if not scales:
-        return []
+    if not scales:  # said, not dropped: which runs there were and why none is measured
+        why = "; ".join(f"{k}: {v}" for k, v in left_out.items()) or "no wall run in this report"
+        return ["", "## ⟨ξ⟩ and ⟨ℓ⟩ per wall run", "", f"Not measured: no wall run has a flowing profile ({why})."]
     rows = []
     for label, s in scales.items():
         rows.append({"run": label, "H/d": heights.get(label), "⟨ξ⟩": fmt.estimate(s.xi, s.xi_err),
