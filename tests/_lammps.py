@@ -1,6 +1,5 @@
 """Small hand-built LAMMPS decks for the tests: a periodic 2D box for discs, the contact law of
-every deck, and the step of a restart file."""
-from lmpgran.lammps_env import lammps_module
+every deck (the step of a restart file is lmpgran.simulate.checkpoints.checkpoint_step)."""
 from lmpgran.simulate.templating import SKIN, render
 
 
@@ -21,15 +20,3 @@ def contact_commands(material, timestep: float) -> str:
     """The contact law and disc integration of every deck (its includes), for hand-built decks."""
     context = dict(m=material, skin=SKIN, timestep=timestep, fresh=True)
     return render("_contacts.j2", **context) + "\n" + render("_discs.j2", **context)
-
-
-def checkpoint_step(path) -> int | None:
-    """The timestep stored in a restart file, or None if it cannot be read."""
-    lmp = lammps_module().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-    try:
-        lmp.command(f"read_restart {path}")
-        return int(lmp.extract_global("ntimestep"))
-    except Exception:  # a checkpoint that cannot be read is simply not usable
-        return None
-    finally:
-        lmp.close()

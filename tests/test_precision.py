@@ -22,7 +22,7 @@ from lmpgran.simulate.precision import lengthened, next_strain
 from lmpgran.scenes import Material, PlaneShear, Poiseuille
 from lmpgran.rundir.thermo import read_thermo
 
-from _lammps import checkpoint_step
+from lmpgran.simulate.checkpoints import checkpoint_step
 from _seed import seed
 
 #: A wide size distribution (+-40%): mu decorrelates within a few thermo rows (g ~ 1.5), so a

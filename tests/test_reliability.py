@@ -26,7 +26,7 @@ from lmpgran.rundir.dumps import load, unwrapped_positions
 from lmpgran.scenes import Material, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
 from lmpgran.rundir.thermo import read_thermo
 
-from _lammps import checkpoint_step
+from lmpgran.simulate.checkpoints import checkpoint_step
 
 pytestmark = pytest.mark.lammps
 
