@@ -28,9 +28,9 @@ from lmpgran.simulate.engine import prepare_run_directory  # noqa: E402
 from lmpgran.scenes import Numerics  # noqa: E402
 
 SETTINGS = {
-    "default (skin 0.3, newton off, sort 1000)": Numerics(),
+    "default (skin 0.5, newton off, sort 1000)": Numerics(),
     "skin 0.2": Numerics(skin=0.2),
-    "skin 0.5": Numerics(skin=0.5),
+    "skin 0.3 (the default before 12-19)": Numerics(skin=0.3),
     "skin 0.8": Numerics(skin=0.8),
     "newton on": Numerics(newton=True),
     "no sorting": Numerics(sort_every=0),

@@ -30,8 +30,16 @@ def test_a_record_without_numerics_reads_back_with_the_first_runs_numerics():
         assert scene_key(back) == scene_key(scene)
 
 
+def test_a_record_written_before_a_numerics_field_existed_reads_back_with_its_first_value():
+    """A run.json pinned {skin, newton, sort_every} before barostat_mass was a field: it ran with
+    the box-read barostat mass, so it reads back with that, not with today's default."""
+    data = PlaneShear(grains=200, numerics=Numerics(skin=0.5, barostat_mass="box")).to_dict()
+    del data["numerics"]["barostat_mass"]
+    assert recorded_scene(data, where="run.json").numerics == Numerics(skin=0.5, barostat_mass="box")
+
+
 def test_pinned_numerics_keep_a_study_jobs_key():
-    """workflows/paper_size.toml pins skin 0.3, newton off, sort every 1000: its jobs keep the key
-    of a scene run with those numerics, whatever the default becomes."""
+    """A study that pins every numerics field keeps the key of a scene run with those numerics,
+    whatever the default becomes."""
     pinned = PlaneShear(grains=1000, inertial_number=0.01, numerics=Numerics(**dataclasses.asdict(RECORDED_NUMERICS)))
     assert scene_key(pinned) == scene_key(dataclasses.replace(pinned, numerics=RECORDED_NUMERICS))

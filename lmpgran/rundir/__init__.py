@@ -97,8 +97,11 @@ def recorded_scene(data: dict, where: str) -> Scene:
     data = dict(data)
     data.pop("packing_key", None)
     data.pop("scene_key", None)
-    # A record leaves out the numerics of the first runs, whatever today's defaults are.
-    data.setdefault("numerics", dataclasses.asdict(RECORDED_NUMERICS))
+    # A record leaves out the numerics of the first runs, whatever today's defaults are, and
+    # each field that was added to Numerics after it was written.
+    numerics = data.get("numerics", {})
+    if isinstance(numerics, dict):
+        data["numerics"] = {**dataclasses.asdict(RECORDED_NUMERICS), **numerics}
     return scene_from_dict(data, where=where, allow_unstable=data.pop("allow_unstable", False))
 
 

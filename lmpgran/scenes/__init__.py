@@ -24,13 +24,13 @@ from typing import Protocol
 
 from ..errors import InputError
 from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS
-from .material import CONTACT_LAWS, RECORDED_NUMERICS, Material, Numerics
+from .material import BAROSTAT_PHI, CONTACT_LAWS, RECORDED_NUMERICS, Material, Numerics
 from .plane_shear import MAX_STRAIN_FACTOR, MAX_TARGET_ERROR, MIN_GRAINS, PlaneShear
 from .schedule import (LAMMPS_INT_MAX, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,
                        UNSTABLE_DT_FRACTION, Schedule, register_scene)
 from .wall_flows import MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow
 
-__all__ = ["CONTACT_LAWS", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
+__all__ = ["BAROSTAT_PHI", "CONTACT_LAWS", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
            "MIN_STEPS_PER_COLLISION", "PRIVATE_FIELDS", "PROFILE_BIN", "PROFILE_SUBSTRIPS", "SCENES",
            "UNSTABLE_DT_FRACTION", "Material", "Numerics", "PlaneShear", "Poiseuille", "Scene", "Schedule",
            "ShearWithGravity", "WallFlow", "load_scene", "read_toml", "register_scene", "scene_from_dict"]

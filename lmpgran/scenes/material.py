@@ -73,6 +73,12 @@ class Material:
     def disc_mass(self, diameter: float) -> float:
         return self.density * math.pi * diameter**2 / 4.0
 
+    @property
+    def mean_disc_area(self) -> float:
+        """pi <d^2> / 4 for d uniform on :attr:`diameter_range`."""
+        low, high = self.diameter_range
+        return math.pi / 4 * (low**2 + low * high + high**2) / 3
+
     def collision_time(self, d1: float, d2: float) -> float:
         """Duration of a binary collision of discs d1, d2 (linear spring with exact restitution).
 
@@ -102,9 +108,17 @@ class Material:
         return self.collision_time(dmin, dmin)
 
 
+#: How the plane-shear barostat's mass (its ``ptemp``) is set; see :class:`Numerics`.
+BAROSTAT_MASSES = ("scene", "box")
+#: The solid fraction behind ``barostat_mass = "scene"``: ptemp = P x the area per grain of a
+#: packing at this fraction (sheared packings at P = 1 sit at 0.78-0.81).
+BAROSTAT_PHI = 0.8
+
+
 @dataclass(frozen=True)
 class Numerics:
-    """Deck settings that change how fast LAMMPS runs, not the physics it integrates.
+    """Deck settings that change how fast LAMMPS runs, or how faithfully it restarts, not the
+    physics it integrates.
 
     ``skin``: the neighbour skin in d (lists are checked every step, so any skin gives the same
     contacts); ``newton``: LAMMPS's ``newton`` for pairs (on: each ghost pair once, with reverse
@@ -112,13 +126,22 @@ class Numerics:
     (0: never; LAMMPS's default is 1000). Each changes only the order of floating-point sums, so
     a run differs from the default by round-off (shown in tests/test_numerics.py); speeds are in
     benchmarks/bench_numerics.py: a skin of 0.5 ran 4.5-5 % faster than 0.3 there (two
-    measurements); newton and sorting gave no consistent gain. Absent from a scene's records
-    and identity when equal to :data:`RECORDED_NUMERICS` (not to today's defaults).
+    measurements); newton and sorting gave no consistent gain.
+
+    ``barostat_mass`` (plane shear only): ``"scene"`` makes the barostat's ptemp a constant of
+    the scene, P x the mean disc area / :data:`BAROSTAT_PHI`; ``"box"`` (lmpgran's first runs)
+    takes P x lx*ly/N of the box each time a deck is read, so every resume changed the mass by
+    the box's breathing. The two differ at the start by a fraction of a percent in the mass of a
+    damped barostat with a period of 1, so steady averages are the same (tests/test_numerics.py).
+
+    Absent from a scene's records and identity when equal to :data:`RECORDED_NUMERICS` (not to
+    today's defaults).
     """
 
-    skin: float = 0.3
+    skin: float = 0.5
     newton: bool = False
     sort_every: int = 1000
+    barostat_mass: str = "scene"
 
     def __post_init__(self) -> None:
         skin = number("numerics.skin", self.skin)
@@ -126,6 +149,9 @@ class Numerics:
         if not isinstance(self.newton, bool):
             raise InputError(f"numerics.newton: expected true or false, got {self.newton!r}")
         integer("numerics.sort_every", self.sort_every, 0)
+        if self.barostat_mass not in BAROSTAT_MASSES:
+            raise InputError(f"numerics.barostat_mass: expected one of {', '.join(map(repr, BAROSTAT_MASSES))}, "
+                             f"got {self.barostat_mass!r}")
         store_floats(self)
 
 
@@ -134,4 +160,4 @@ class Numerics:
 #: change of the defaults neither moves an old run's key nor reads its scene.json back with the
 #: new settings (lmpgran.rundir.recorded_scene fills these in), and a study that pins its
 #: numerics keeps its jobs.
-RECORDED_NUMERICS = Numerics(skin=0.3, newton=False, sort_every=1000)
+RECORDED_NUMERICS = Numerics(skin=0.3, newton=False, sort_every=1000, barostat_mass="box")

@@ -22,7 +22,7 @@ from ..analysis.profiles import WALL_THERMO_COLUMNS, shear_report, wall_report, 
 from ..errors import InputError
 from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS, WALL_GRAIN_DIAMETER
 from ..rundir.thermo import THERMO_COLUMNS, describe_transient, steady_state
-from ..scenes import SCENES, PlaneShear, Scene, Schedule, WallFlow
+from ..scenes import BAROSTAT_PHI, SCENES, PlaneShear, Scene, Schedule, WallFlow
 from ..scenes.walls import wall_layout, write_start
 from .packing import prepare_packing
 from .templating import contact_context
@@ -140,6 +140,8 @@ class PlaneShearKind(SceneKind):
     def deck_context(self, scene: PlaneShear) -> dict:
         return dict(
             rate=scene.shear_rate_value,
+            barostat_phi=BAROSTAT_PHI,
+            barostat_ptemp=scene.pressure * scene.material.mean_disc_area / BAROSTAT_PHI,
             dump_every=scene.dump_every,
             profile_every=scene.profile_every,
             strips=scene.strips,
