@@ -17,6 +17,7 @@ nav:
   - The command line: cli.md
   - Scenes and their decks: scenes.md
   - Wall scenes (PSG, PF): walls.md
+  - Extra deck commands and callbacks: extending.md
   - Studies and HPC: hpc.md
   - Statistics convention: statistics.md
   - Tutorial: tutorial.ipynb

@@ -33,6 +33,7 @@ _EXPORTS = {
     "SimulationError": "errors",
     "LammpsError": "errors",
     "RunStopped": "errors",
+    "CallbackError": "errors",
     "Material": "scenes",
     "Numerics": "scenes",
     "PlaneShear": "scenes",

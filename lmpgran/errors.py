@@ -27,6 +27,12 @@ class LammpsError(SimulationError):
     """LAMMPS refused a command of a run: its message and the deck line that caused it."""
 
 
+class CallbackError(SimulationError):
+    """A run's callback (``lmpgran.run(..., callbacks=...)``) raised: the run stopped after the
+    chunk it was called on, resumable from its last checkpoint. The callback's own exception
+    is the ``__cause__``."""
+
+
 class RunStopped(Exception):
     """A run stopped on request (SIGUSR1) after writing a checkpoint; resuming continues it.
 

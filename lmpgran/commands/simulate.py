@@ -74,9 +74,20 @@ def _add_scene_arguments(p, optional: bool = False) -> None:
     m = p.add_argument_group("material")
     for flag in MATERIAL_FLAGS:
         m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=material_help(MATERIAL_FLAGS[flag][0]))
+    p.add_argument("--deck-command", dest="deck_command", action="append", metavar="CMD",
+                   help="an extra LAMMPS command for the deck (repeatable; e.g. \"compute rdf all rdf 50\"): "
+                        "added to the scene's extra_commands, so part of its identity (see docs/extending.md)")
 
 
 def scene_from_args(args) -> Scene:
+    """The scene of the command line, with its ``--deck-command`` lines after the scene's own
+    extra commands (of any scene: flags, preset or file)."""
+    scene = _scene_of_args(args)
+    extra = getattr(args, "deck_command", None) or []
+    return dataclasses.replace(scene, extra_commands=(*scene.extra_commands, *extra)) if extra else scene
+
+
+def _scene_of_args(args) -> Scene:
     given = {f: getattr(args, f) for f in SCENE_FLAGS if getattr(args, f) is not None}
     material = {f: getattr(args, f) for f in MATERIAL_FLAGS if getattr(args, f) is not None}
     if args.quick and args.scene not in PRESETS:
@@ -179,7 +190,7 @@ def _ranks(text: str) -> int:
 
 def _run(args) -> int:
     if args.resume is not None:
-        flags = [f for f in (*SCENE_FLAGS, *MATERIAL_FLAGS) if getattr(args, f) is not None]
+        flags = [f for f in (*SCENE_FLAGS, *MATERIAL_FLAGS, "deck_command") if getattr(args, f) is not None]
         if args.scene is not None or args.out is not None or args.quick or flags:
             raise InputError("--resume: give the run directory alone (its scene is in it), "
                              "without a scene or --out")

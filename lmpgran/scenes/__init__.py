@@ -4,7 +4,8 @@ Three scenes, registered in SCENES by their ``kind``: ``plane-shear`` (:class:`P
 Lees-Edwards), ``psg`` (:class:`ShearWithGravity`) and ``pf`` (:class:`Poiseuille`), the last
 two between rough walls with the groups of the paper's Table 1 (see ``lmpgran.scenes.presets``).
 Each is a frozen dataclass on the shared run schedule (``lmpgran.scenes.schedule``), with its
-grain ``material`` and deck ``numerics`` (``lmpgran.scenes.material``).
+grain ``material`` and deck ``numerics`` (``lmpgran.scenes.material``), and the extra LAMMPS
+commands a researcher adds to its deck, ``extra_commands`` (``lmpgran.scenes.extras``).
 
 Units: mean grain diameter d = 1, grain density rho = 1, reference pressure P = 1, so times are
 in d*sqrt(rho/P) and stresses (force per length, in 2D) in P. The inertial number is
@@ -24,16 +25,17 @@ from typing import Protocol
 
 from ..errors import InputError
 from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS
+from .extras import ExtraCommand, check_extra_commands
 from .material import BAROSTAT_PHI, CONTACT_LAWS, RECORDED_NUMERICS, Material, Numerics
 from .plane_shear import MAX_STRAIN_FACTOR, MAX_TARGET_ERROR, MIN_GRAINS, PlaneShear
 from .schedule import (LAMMPS_INT_MAX, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,
                        UNSTABLE_DT_FRACTION, Schedule, register_scene)
 from .wall_flows import MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow
 
-__all__ = ["BAROSTAT_PHI", "CONTACT_LAWS", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
+__all__ = ["BAROSTAT_PHI", "CONTACT_LAWS", "ExtraCommand", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
            "MIN_STEPS_PER_COLLISION", "PRIVATE_FIELDS", "PROFILE_BIN", "PROFILE_SUBSTRIPS", "SCENES",
            "UNSTABLE_DT_FRACTION", "Material", "Numerics", "PlaneShear", "Poiseuille", "Scene", "Schedule",
-           "ShearWithGravity", "WallFlow", "load_scene", "read_toml", "register_scene", "scene_from_dict"]
+           "ShearWithGravity", "WallFlow", "check_extra_commands", "load_scene", "read_toml", "register_scene", "scene_from_dict"]
 
 
 class Scene(Protocol):
@@ -51,6 +53,7 @@ class Scene(Protocol):
     dt_fraction: float
     material: Material
     numerics: Numerics
+    extra_commands: tuple[str, ...]
     allow_unstable: bool
     target_error: float | None
     max_strain: float | None

@@ -8,9 +8,12 @@ that each kind writes only how far one step goes (``progress_per_step``).
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 from ..checks import integer, number, require
 from ..errors import InputError
+from .extras import check_extra_commands
 from .material import RECORDED_NUMERICS, Material, Numerics
 
 #: Steps of the smallest pair's binary collision that a timestep may not go below.
@@ -48,17 +51,27 @@ def check_pressure(name: str, pressure: float, material: Material) -> None:
             f"{material.youngs_modulus:g}: beyond it grains overlap like soft ones)")
 
 
+@dataclass(frozen=True)
 class Schedule:
     """What every scene has beyond its own fields: the timestep, steps and output intervals.
 
     A subclass is a frozen dataclass with ``kind``, ``length_field``, the fields ``seed``,
     ``dt_fraction``, ``material``, ``numerics`` and ``allow_unstable``, the interval fields of
-    its outputs, and ``progress_per_step``. The class attributes below are the optional
-    capabilities of lmpgran.scenes.Scene, off unless a kind declares them as fields.
+    its outputs, and ``progress_per_step``; its ``__post_init__`` calls
+    ``_check_run_settings``. The class attributes below are the optional capabilities of
+    lmpgran.scenes.Scene, off unless a kind declares them as fields.
+
+    Every kind inherits one field from here, keyword-only: ``extra_commands``, LAMMPS commands
+    (strings) that the deck issues in a marked section after lmpgran's own (compute rdf and
+    its fix ave/time, a dump, ...; lmpgran.scenes.extras says what is allowed). They are part
+    of the scene's records and identity, and left out of its dict while empty, so that scenes
+    without them keep their keys.
     """
 
-    kind: str
-    length_field: str
+    extra_commands: tuple[str, ...] = field(default=(), kw_only=True)
+
+    kind: ClassVar[str]
+    length_field: ClassVar[str]
     target_error = None
     max_strain = None
     transient_strain = None
@@ -154,6 +167,10 @@ class Schedule:
         for name in _UNSET_OMITTED:
             if out.get(name, 0) is None:
                 del out[name]
+        if not self.extra_commands:
+            del out["extra_commands"]  # likewise: absent while empty
+        else:
+            out["extra_commands"] = list(self.extra_commands)
         if self.numerics == RECORDED_NUMERICS:
             del out["numerics"]  # likewise: the first runs' deck settings keep every scene's hash
         out["kind"] = self.kind
@@ -165,7 +182,9 @@ class Schedule:
             raise InputError(f"numerics: expected lmpgran.Numerics, got {type(self.numerics).__name__}")
 
     def _check_run_settings(self) -> None:
-        """The seed, timestep and material."""
+        """The seed, timestep, material and extra commands."""
+        checked = check_extra_commands(self.extra_commands)
+        object.__setattr__(self, "extra_commands", tuple(extra.text for extra in checked))
         integer("seed", self.seed, 1)
         f = number("dt_fraction", self.dt_fraction)
         if self.allow_unstable is True:

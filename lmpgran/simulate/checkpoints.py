@@ -17,10 +17,11 @@ from ..analysis.profiles import truncate_strips
 from ..errors import InputError, SimulationError
 from ..identity import scene_key
 from ..lammps_env import lammps_module
-from ..rundir import CHECKPOINTS, PENDING_CHECKPOINT, RunDir, promote, read_json
+from ..rundir import CHECKPOINTS, PENDING_CHECKPOINT, RunDir, promote, read_json, write_text
 from ..rundir.thermo import truncate_thermo
 from ..scenes import Scene
 from .decks import Deck, render_deck
+from .extensions import extras_of
 from .kinds import scene_kind
 
 #: Free bytes a disk must still have after a checkpoint, or that checkpoint may be short (a
@@ -121,9 +122,51 @@ def cut_torn_line(path: Path) -> None:
         fh.truncate(data.rfind(b"\n") + 1)
 
 
+def truncate_extra_outputs(rundir: RunDir, scene: Scene, step: int) -> None:
+    """Cut the files of the scene's extra commands back to the checkpoint at ``step`` (see
+    this module's docstring for what each kind of file keeps)."""
+    for extra in extras_of(scene):
+        out = extra.output
+        if out is None:
+            continue
+        path = rundir.path / out.name
+        cut_torn_line(path)
+        if out.dump:
+            truncate_dump(path, step)
+        elif out.nfreq:
+            rewritten = out.nrepeat == 1 and step % out.nfreq == 0
+            truncate_rows(path, step - 1 if rewritten else step, blocks=out.blocks)
+
+
+def truncate_rows(path: Path, last_step: int, *, blocks: bool) -> None:
+    """Keep the ``#`` lines of a fix ave/* file and its rows (``blocks``: its blocks, a header
+    ``step rows ...`` then that many rows) of steps <= ``last_step``."""
+    if not path.exists():
+        return
+    kept, keep, left = [], True, 0
+    for line in path.read_text().splitlines(keepends=True):
+        fields = line.split()
+        if line.startswith("#") or not fields:
+            kept.append(line)
+            continue
+        if blocks and left > 0:
+            left -= 1
+        else:
+            try:
+                keep = int(fields[0]) <= last_step
+                left = int(fields[1]) if blocks else 0
+            except (ValueError, IndexError):
+                keep, left = False, 0  # not a row LAMMPS wrote: drop it
+        if keep:
+            kept.append(line)
+    write_text(path, "".join(kept))
+
+
+
 def prepare_resume(where: str | Path | RunDir, *, scene: Scene | None = None) -> tuple[str, int] | None:
     """The last good checkpoint of a run directory as (file name, step), with every output
-    cut back to it (thermo rows and profile blocks after it, dump frames from it on), so that
+    cut back to it (thermo rows and profile blocks after it, dump frames from it on, and the
+    files of the scene's extra commands: lmpgran.simulate.extensions), so that
     the run continued from it writes each row and frame once; None if there is no checkpoint.
 
     Under MPI every rank reads the checkpoint from :func:`latest_checkpoint`; only one may
@@ -140,6 +183,7 @@ def prepare_resume(where: str | Path | RunDir, *, scene: Scene | None = None) ->
         truncate_dump(rundir.dump, step)
         truncate_dump(rundir.contacts, step)  # dump local frames start the same way
         truncate_insitu(rundir, step)
+        truncate_extra_outputs(rundir, rundir.scene() if scene is None else scene, step)
     return found
 
 

@@ -30,6 +30,7 @@ from typing import Callable
 
 from . import processes as lifeline
 from .checkpoints import as_rundir, prepare_resume, run_deck
+from .extensions import check_callbacks
 from .loop import CHECKPOINT_SECONDS, OUTCOMES, execute
 from ..errors import InputError, RunStopped, SimulationError
 from ..lammps_env import child_environment, mpirun_executable
@@ -114,13 +115,18 @@ def _run_child(argv: list[str], rundir: RunDir, *, log: Path | None, forward: bo
 
 @dataclass
 class InProcess:
-    """The chunk loop in this process (``ranks`` = 1) or on ``ranks`` ranks of the wheel's mpirun."""
+    """The chunk loop in this process (``ranks`` = 1) or on ``ranks`` ranks of the wheel's mpirun;
+    ``callbacks`` (serial only) are called after every chunk (lmpgran.simulate.extensions)."""
 
     ranks: int = 1
+    callbacks: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.ranks, int) or isinstance(self.ranks, bool) or self.ranks < 1:
             raise InputError(f"ranks: must be an integer >= 1, got {self.ranks!r}")
+        self.callbacks = check_callbacks(self.callbacks)
+        if self.callbacks and self.ranks != 1:
+            raise InputError(f"callbacks: only in a serial in-process run (ranks=1), got ranks={self.ranks}")
 
     def describe(self) -> str:
         return f"the in-process runner on {self.ranks} rank(s)"
@@ -128,7 +134,8 @@ class InProcess:
     def execute(self, rundir: RunDir, scene: Scene, *, resume: bool, progress: bool,
                 checkpoint_seconds: float = CHECKPOINT_SECONDS) -> None:
         if self.ranks == 1:
-            execute(rundir, scene=scene, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds)
+            execute(rundir, scene=scene, resume=resume, progress=progress, checkpoint_seconds=checkpoint_seconds,
+                    callbacks=self.callbacks)
             return
         argv = [str(mpirun_executable()), "-np", str(self.ranks), *worker_argv(rundir, resume=resume,
                                                                               progress=progress,

@@ -30,6 +30,8 @@ import time as _time
 from pathlib import Path
 
 from .checkpoints import as_rundir, run_deck
+from .decks import render_deck
+from .extensions import check_callbacks
 from .kinds import scene_kind
 from .launch import InProcess
 from .loop import CHECKPOINT_SECONDS, check_seconds, set_length
@@ -47,6 +49,7 @@ def prepare_run_directory(scene: Scene, workdir: str | Path | RunDir, *, cache: 
     """Write the scene, start configuration and standalone deck into ``workdir`` (nothing is run)."""
     rundir = as_rundir(workdir)
     refuse_existing_run(rundir)
+    render_deck(scene)  # its extra commands checked against the deck before any LAMMPS starts
     with rundir.created():
         key = scene_kind(scene).write_start(scene, rundir.packing, cache=cache)
         run_deck(rundir, scene)
@@ -121,21 +124,45 @@ def plan(rundir: RunDir, scene: Scene, *, resume: bool) -> tuple[str, Scene]:
 
 def run(scene: Scene, workdir: str | Path | RunDir, *, resume: bool = False, progress: bool = True,
         ranks: int = 1, cache: Path | None = None, checkpoint_seconds: float = CHECKPOINT_SECONDS,
-        launch=None) -> RunResult:
+        launch=None, callbacks=None) -> RunResult:
     """Run a scene in ``workdir`` and return its steady results.
 
-    ``ranks`` > 1 runs the same in-process runner under the wheel's ``mpirun -np ranks``;
-    ``launch`` (lmpgran.simulate.launch) runs it another way. With ``resume``, an unfinished
-    run continues from its last checkpoint (a finished one is returned as it is). Checkpoints
-    are written on the scene's interval and every ``checkpoint_seconds`` of wall time; a stop
-    signal (SIGUSR1, SIGTERM, SIGINT) writes one and raises RunStopped. The run holds its
-    directory's lock throughout (:meth:`RunDir.lock`): a directory in use by another process
-    is an InputError naming it.
+    Parameters
+    ----------
+    scene
+        What to run; its ``extra_commands`` join the deck (lmpgran.simulate.extensions).
+    workdir
+        The run directory.
+    resume
+        An unfinished run continues from its last checkpoint (a finished one is returned as
+        it is).
+    ranks
+        > 1 runs the same in-process runner under the wheel's ``mpirun -np ranks``.
+    launch
+        A launcher of lmpgran.simulate.launch, to run it another way.
+    checkpoint_seconds
+        Checkpoints are written on the scene's interval and every ``checkpoint_seconds`` of
+        wall time; a stop signal (SIGUSR1, SIGTERM, SIGINT) writes one and raises RunStopped.
+    callbacks
+        Callables ``fn(lmp, chunk)``, called after every chunk of the run loop with the live
+        ``lammps`` handle and an :class:`lmpgran.simulate.extensions.Chunk` (step, time,
+        strain, run directory), in this process: serial in-process runs only (``ranks`` 1,
+        no ``launch``). One that raises stops the run with a CallbackError; the directory
+        stays resumable from its last checkpoint.
+
+    The run holds its directory's lock throughout (:meth:`RunDir.lock`): a directory in use by
+    another process is an InputError naming it.
     """
-    launch = InProcess(ranks) if launch is None else launch
+    callbacks = check_callbacks(callbacks)
+    if callbacks and (launch is not None or ranks != 1):
+        raise InputError(f"callbacks: only in a serial in-process run (ranks=1, no launch), got ranks={ranks!r}"
+                         f"{'' if launch is None else ' and launch=' + type(launch).__name__}; under MPI or a "
+                         "site's launcher the ranks run in other processes")
+    launch = InProcess(ranks, callbacks=callbacks) if launch is None else launch
     check_seconds(checkpoint_seconds)
     if hasattr(launch, "check"):
         launch.check(scene)  # before anything is written
+    render_deck(scene)  # its extra commands checked against the deck, before any LAMMPS starts
     rundir = as_rundir(workdir)
     step, _ = plan(rundir, scene, resume=resume)
     if step == DONE:
@@ -172,11 +199,12 @@ def _run_locked(scene: Scene, rundir: RunDir, *, resume: bool, progress: bool, c
 
 
 def resume(workdir: str | Path | RunDir, *, progress: bool = True, ranks: int = 1,
-           checkpoint_seconds: float = CHECKPOINT_SECONDS, launch=None) -> RunResult:
-    """Continue the run in ``workdir`` from its last checkpoint (or return it if finished)."""
+           checkpoint_seconds: float = CHECKPOINT_SECONDS, launch=None, callbacks=None) -> RunResult:
+    """Continue the run in ``workdir`` from its last checkpoint (or return it if finished);
+    ``callbacks`` as :func:`run`'s."""
     rundir = as_rundir(workdir)
     return run(rundir.scene(), rundir, resume=True, progress=progress, ranks=ranks,
-               checkpoint_seconds=checkpoint_seconds, launch=launch)
+               checkpoint_seconds=checkpoint_seconds, launch=launch, callbacks=callbacks)
 
 
 def reopen(workdir: str | Path | RunDir, scene: Scene) -> None:
@@ -194,10 +222,11 @@ def reopen(workdir: str | Path | RunDir, scene: Scene) -> None:
 
 def extend(workdir: str | Path | RunDir, strain: float | None = None, *, time: float | None = None,
            progress: bool = True, ranks: int = 1, checkpoint_seconds: float = CHECKPOINT_SECONDS,
-           launch=None) -> RunResult:
+           launch=None, callbacks=None) -> RunResult:
     """Continue the finished run in ``workdir`` to a longer ``strain`` (plane shear) or
     ``time`` (wall scenes) from its final checkpoint, without rerunning it; its steady
-    results and profiles are recomputed over the whole steady window."""
+    results and profiles are recomputed over the whole steady window. ``callbacks`` as
+    :func:`run`'s."""
     rundir = as_rundir(workdir)
     refuse_in_use(rundir)  # a running run holds no finished one yet: say who runs it
     scene = rundir.scene()
@@ -215,4 +244,4 @@ def extend(workdir: str | Path | RunDir, strain: float | None = None, *, time: f
     extra = {"max_strain": max(scene.max_strain, value)} if scene.max_strain else {}
     longer = dataclasses.replace(scene, **{field: value}, **extra)
     return run(longer, rundir, resume=True, progress=progress, ranks=ranks,
-               checkpoint_seconds=checkpoint_seconds, launch=launch)
+               checkpoint_seconds=checkpoint_seconds, launch=launch, callbacks=callbacks)

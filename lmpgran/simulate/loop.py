@@ -22,6 +22,7 @@ from pathlib import Path
 from . import health
 from . import processes as lifeline
 from .checkpoints import Checkpoints, as_rundir, latest_checkpoint, prepare_resume, run_deck
+from .extensions import call_callbacks, check_callbacks
 from .kinds import scene_kind
 from .precision import next_strain
 from ..analysis.insitu import InSitu
@@ -90,15 +91,17 @@ class Consensus:
 
 def execute(where: str | Path | RunDir, *, scene: Scene | None = None, resume: bool = False,
             progress: bool = True, checkpoint_seconds: float = CHECKPOINT_SECONDS,
-            outcome: Path | None = None) -> None:
+            outcome: Path | None = None, callbacks=()) -> None:
     """Run the deck of a prepared run directory in this process (one rank of an MPI job, or
     serial), continuing from its last checkpoint with ``resume``.
 
     ``scene`` is the directory's scene if the caller holds it (an MPI worker reads it from
     scene.json). With ``outcome``, rank 0 also records an error that stops the run there (for
-    the process that launched the ranks).
+    the process that launched the ranks). ``callbacks`` are called after every chunk, after
+    its checkpoint if it ends on one (lmpgran.simulate.extensions).
     """
     check_seconds(checkpoint_seconds)
+    callbacks = check_callbacks(callbacks)
     rundir = RunDir(as_rundir(where).path.resolve())
     scene = rundir.scene() if scene is None else scene
     lammps = lammps_module()
@@ -130,7 +133,8 @@ def execute(where: str | Path | RunDir, *, scene: Scene | None = None, resume: b
         # (restart steps force a neighbour-list rebuild, so the trajectory stays the same).
         lmp.command(f"restart {scene.checkpoint_every} {PENDING_CHECKPOINT}")
         _Chunks(lmp, scene, checkpoints, rank0=rank0, progress=progress, checkpoint_seconds=checkpoint_seconds,
-                resumed_from=restart, clock=clock, insitu=InSitu(scene, rundir, rank0)).run(deck.steps)
+                resumed_from=restart, clock=clock, insitu=InSitu(scene, rundir, rank0),
+                callbacks=callbacks).run(deck.steps)
     except tuple(OUTCOMES.values()) as exc:
         if clock is not None:
             clock.update(outcome="stopped" if isinstance(exc, RunStopped) else type(exc).__name__)
@@ -147,8 +151,9 @@ class _Chunks:
 
     def __init__(self, lmp, scene: Scene, checkpoints: Checkpoints, *, rank0: bool, progress: bool,
                  checkpoint_seconds: float, resumed_from: str | None, insitu: InSitu,
-                 clock: ExecutionClock | None):
+                 clock: ExecutionClock | None, callbacks: tuple = ()):
         self.lmp, self.scene, self.checkpoints = lmp, scene, checkpoints
+        self.callbacks = callbacks
         self.rank0, self.progress, self.checkpoint_seconds = rank0, progress, checkpoint_seconds
         self.resumed_from, self.insitu, self.clock = resumed_from, insitu, clock
         self.consensus = Consensus(lmp)
@@ -181,6 +186,7 @@ class _Chunks:
         started = last_checkpoint = last_health = time.perf_counter()
         chunks_unchecked = 0
         pre = "yes"
+        chunks = 0
         with lifeline.StopRequest() as stop, contextlib.ExitStack() as closing:
             if bar is not None:
                 closing.callback(bar.close)
@@ -230,6 +236,9 @@ class _Chunks:
                     last_checkpoint = time.perf_counter()
                 if bar is not None:
                     bar.update(scene.progress_per_step * step - bar.n)
+                chunks += 1
+                call_callbacks(self.callbacks, lmp, scene, number=chunks, step=step, total=total,
+                               workdir=checkpoints.workdir)
                 if stopping and checkpoint:
                     # A signal seen on another rank only: name the one this launcher's user sent.
                     name = stop.signal_name if stop.received else lifeline.STOP_SIGNAL.name
