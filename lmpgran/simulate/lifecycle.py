@@ -127,6 +127,9 @@ def run(scene: Scene, workdir: str | Path | RunDir, *, resume: bool = False, pro
         launch=None, callbacks=None) -> RunResult:
     """Run a scene in ``workdir`` and return its steady results.
 
+    The run holds its directory's lock throughout (:meth:`RunDir.lock`): a directory in use by
+    another process is an InputError naming it.
+
     Parameters
     ----------
     scene
@@ -149,9 +152,6 @@ def run(scene: Scene, workdir: str | Path | RunDir, *, resume: bool = False, pro
         strain, run directory), in this process: serial in-process runs only (``ranks`` 1,
         no ``launch``). One that raises stops the run with a CallbackError; the directory
         stays resumable from its last checkpoint.
-
-    The run holds its directory's lock throughout (:meth:`RunDir.lock`): a directory in use by
-    another process is an InputError naming it.
     """
     callbacks = check_callbacks(callbacks)
     if callbacks and (launch is not None or ranks != 1):
