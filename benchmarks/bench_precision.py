@@ -31,13 +31,16 @@ import warnings
 from pathlib import Path
 
 from lmpgran import Material, PlaneShear, run
+from lmpgran.scenes import RECORDED_NUMERICS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_seeds import steady_of  # noqa: E402  (one steady record for both benchmarks)
 
-#: Candidate settings against today's default (pair granular, dt = t_c/50).
+#: Candidate settings against the first default (pair granular, dt = t_c/50, skin 0.3, the
+#: barostat mass read from the box), today's default (skin 0.5, the scene's barostat mass) next.
 CANDIDATES = {
-    "default (granular, t_c/50)": dict(),
+    "first default (granular, t_c/50, skin 0.3, box barostat mass)": dict(numerics=RECORDED_NUMERICS),
+    "default (granular, t_c/50, skin 0.5, scene barostat mass)": dict(),
     "hooke/history, t_c/50": dict(material=Material(contact_law="hooke/history")),
     "granular, t_c/20": dict(dt_fraction=0.05),
     "hooke/history, t_c/20": dict(dt_fraction=0.05, material=Material(contact_law="hooke/history")),
@@ -72,7 +75,7 @@ def main(argv=None) -> None:
           f"{atom_steps / ASSUMED_SPEED / 60:.1f} core-minutes at {ASSUMED_SPEED:.2g} atom-steps/s\n")
     speeds = measured_speeds(args)
     print("| I | setting | pilot strain | transient | mu | phi | n_eff(mu) | atom-steps/s "
-          "| own strain to 1 % | own core-s to 1 % | core-s to 1 % at pooled strain | vs default "
+          "| own strain to 1 % | own core-s to 1 % | core-s to 1 % at pooled strain | vs first default "
           "| mu shift | phi shift |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     points = []

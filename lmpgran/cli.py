@@ -40,6 +40,8 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
+        if message.startswith("unrecognized arguments: --resume"):  # the one spelling is a command
+            message += "; an unfinished run continues with 'lmpgran resume DIR'"
         self.exit(2, f"lmpgran: error: {message} (see '{self.prog} --help')\n")
 
 

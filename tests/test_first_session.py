@@ -47,4 +47,6 @@ def test_the_readmes_first_session_runs_in_order(tmp_path):
             argv.append("--no-progress")
         done = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, f"$ {command}\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
+        if argv[3:4] in (["run"], ["extend"]):  # every run and extension prints its cost first
+            assert "\nestimate: " in "\n" + done.stdout, done.stdout
     assert (tmp_path / "runs/first/run.json").exists() and (tmp_path / "mydeck/deck.lmp").exists()

@@ -95,7 +95,7 @@ def test_sigkill_and_resume_keep_the_series_without_gaps_or_repeats(tmp_path):
     assert [s for s, _ in RunDir(workdir).insitu_parts("samples")][-1] == newer_step
     assert read_table(RunDir(workdir), "samples")["step"].max() > step  # rows to drop
 
-    done = cli("run", "--resume", str(workdir), "--no-progress")
+    done = cli("resume", str(workdir), "--no-progress")
     _, err = done.communicate(timeout=300)
     assert done.returncode == 0, err
     assert result_of(workdir).record["steps_run"] == scene.steps - step

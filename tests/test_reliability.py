@@ -113,9 +113,11 @@ def test_sigusr1_checkpoints_stops_and_resumes(tmp_path, ranks):
     name, step = latest_checkpoint(workdir)
     assert 0 < step < scene.steps and f"step {step} of" in lines[0]
 
-    done = cli("run", "--resume", str(workdir), "--ranks", str(ranks), "--no-progress")
+    done = cli("resume", str(workdir), "--ranks", str(ranks), "--no-progress")
     out, err = done.communicate(timeout=120)
     assert done.returncode == 0, err
+    # The cost of what is left is printed first: the steps after the checkpoint, not the run's.
+    assert out.startswith(f"estimate: {scene.grains * (scene.steps - step):.3g} atom-steps,"), out
     record = json.loads((workdir / "run.json").read_text())
     assert record["resumed_from"] == name and record["steps_run"] == scene.steps - step
     assert list(read_thermo(thermo)["step"]) == expected_thermo_steps(scene)
@@ -178,7 +180,7 @@ def test_sigkill_mid_run_resumes_to_the_results_of_an_uninterrupted_run(tmp_path
     assert 0 < step < scene.steps
     assert max(dump_steps(workdir / "dump.lammpstrj")) > step  # frames past the checkpoint to drop
 
-    done = cli("run", "--resume", str(workdir), "--no-progress")
+    done = cli("resume", str(workdir), "--no-progress")
     _, err = done.communicate(timeout=120)
     assert done.returncode == 0, err
     resumed = lmpgran.simulate.engine.result_of(workdir)

@@ -311,7 +311,7 @@ def test_a_lost_thermo_row_fails_the_check_that_guards_each_checkpoint(tmp_path)
     rundir.thermo.write_text("".join(f"{s} 0.1 1 1 -0.3 0.3 0.8\n" for s in steps) + f"{11 * every} 0.1 1")
     with pytest.raises(SimulationError, match=f"1 row\\(s\\) missing \\(step {4 * every}\\).*disk full") as caught:
         rundir.verify_outputs(10 * every)
-    assert len(str(caught.value).splitlines()) == 1 and "lmpgran run --resume" in str(caught.value)
+    assert len(str(caught.value).splitlines()) == 1 and "lmpgran resume" in str(caught.value)
     rundir.verify_outputs(3 * every)  # whole up to there
 
 

@@ -134,13 +134,12 @@ def register(subparsers) -> None:
                    help="independent replica K: a seed derived from --seed and K (default: 0, the seed "
                         "itself; the same scene and seed repeat a run exactly)")
     p.add_argument("--yes", action="store_true", help="run even when the estimate is over an hour")
-    p.add_argument("--resume", type=Path, metavar="DIR",
-                   help="continue the unfinished run in DIR from its last checkpoint (instead of a scene)")
     _add_run_options(p)
     _add_large(p)
     p.set_defaults(func=_run)
 
-    r = subparsers.add_parser("resume", help="continue an unfinished run from its last checkpoint")
+    r = subparsers.add_parser("resume", help="continue an unfinished run from its last checkpoint "
+                                             "(the estimated cost of what is left is printed first)")
     r.add_argument("workdir", type=Path)
     _add_run_options(r)
     r.set_defaults(func=_resume)
@@ -150,6 +149,7 @@ def register(subparsers) -> None:
     e.add_argument("workdir", type=Path)
     e.add_argument("--strain", metavar="S", help="the new total strain, plane shear [strain]")
     e.add_argument("--time", metavar="T", help="the new total time, wall scenes [d sqrt(rho/P)]")
+    e.add_argument("--yes", action="store_true", help="extend even when the estimate is over an hour")
     _add_run_options(e)
     e.set_defaults(func=_extend)
 
@@ -189,15 +189,9 @@ def _ranks(text: str) -> int:
 
 
 def _run(args) -> int:
-    if args.resume is not None:
-        flags = [f for f in (*SCENE_FLAGS, *MATERIAL_FLAGS, "deck_command") if getattr(args, f) is not None]
-        if args.scene is not None or args.out is not None or args.quick or flags:
-            raise InputError("--resume: give the run directory alone (its scene is in it), "
-                             "without a scene or --out")
-        args.workdir = args.resume
-        return _resume(args)
     if args.scene is None:
-        raise InputError("scene: give a scene ('plane-shear', a preset or a .toml file), or --resume DIR")
+        raise InputError("scene: give a scene ('plane-shear', a preset or a .toml file); "
+                         "an unfinished run continues with 'lmpgran resume DIR'")
     scene = replica(scene_from_args(args), args.replica)
     ranks = _ranks(args.ranks)
     seconds = _checkpoint_seconds(args.checkpoint_seconds)
@@ -235,7 +229,12 @@ def _resume(args) -> int:
     ranks, seconds = _ranks(args.ranks), _checkpoint_seconds(args.checkpoint_seconds)
     check_ranks(ranks)
     if not (args.workdir / SCENE_FILE).exists():
-        raise InputError(f"--resume: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
+        raise InputError(f"workdir: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
+    rundir = RunDir(args.workdir)
+    if not rundir.holds_run():  # a finished one is only read back
+        scene = rundir.scene()
+        announce(scene, rundir.path, ranks=ranks, yes=True,
+                 steps=max(scene.steps - (rundir.checkpoint_step() or 0), 0))
     result = resume(args.workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print_summary(result)
     return 0
@@ -247,6 +246,11 @@ def _extend(args) -> int:
     lengths = {f: _convert(f, getattr(args, f), float) for f in ("strain", "time") if getattr(args, f) is not None}
     if not (args.workdir / SCENE_FILE).exists():
         raise InputError(f"workdir: {args.workdir} is not an lmpgran run directory (no {SCENE_FILE})")
+    rundir = RunDir(args.workdir)
+    scene = rundir.scene()
+    if rundir.holds_run() and set(lengths) == {scene.length_field} and lengths[scene.length_field] > scene.progress_total:
+        longer = dataclasses.replace(scene, **lengths)  # the checks of a bad length are extend's
+        announce(longer, rundir.path, ranks=ranks, yes=args.yes, steps=longer.steps - scene.steps)
     result = extend(args.workdir, **lengths, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print_summary(result)
     return 0

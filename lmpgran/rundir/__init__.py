@@ -311,7 +311,7 @@ class RunDir:
             shown = ", ".join(map(str, missing[:3])) + (f" … {missing[-1]}" if len(missing) > 3 else "")
             raise SimulationError(
                 f"{self.thermo}: {len(missing)} row(s) missing (step {shown}): a write failed (is the "
-                f"disk full?); {WRITE_REPAIR} (lmpgran run --resume {self.path})")
+                f"disk full?); {WRITE_REPAIR} (lmpgran resume {self.path})")
 
     # In-situ parts, each with its sidecar (size, sha256, rows), as for checkpoints.
     @staticmethod
@@ -354,6 +354,14 @@ class RunDir:
     def checkpoints(self) -> list[Path]:
         """The checkpoint files that exist (none of them checked)."""
         return [self.path / name for name in CHECKPOINTS if (self.path / name).exists()]
+
+    def checkpoint_step(self) -> int | None:
+        """The latest step a checkpoint's record names (what a resume continues from, if that
+        checkpoint proves whole), or None without one. Read from the records only: an estimate's
+        input, not a check."""
+        steps = [(read_json(self.checkpoint_record(c)) or {}).get("step") for c in self.checkpoints()]
+        steps = [int(s) for s in steps if isinstance(s, (int, float)) and not isinstance(s, bool)]
+        return max(steps, default=None)
 
     def lammps_logs(self) -> list[Path]:
         """The LAMMPS logs of the run and its resumes, oldest first."""

@@ -131,8 +131,10 @@ class Numerics:
     ``barostat_mass`` (plane shear only): ``"scene"`` makes the barostat's ptemp a constant of
     the scene, P x the mean disc area / :data:`BAROSTAT_PHI`; ``"box"`` (lmpgran's first runs)
     takes P x lx*ly/N of the box each time a deck is read, so every resume changed the mass by
-    the box's breathing. The two differ at the start by a fraction of a percent in the mass of a
-    damped barostat with a period of 1, so steady averages are the same (tests/test_numerics.py).
+    the box's breathing. The two differ by a few percent (0.9948 against 0.9717 at one restart,
+    P = 1) in the mass of a damped barostat with a period of 1: the mass sets how fast the box
+    answers a pressure error, not the state it relaxes to (tests/test_numerics.py checks the
+    mechanism, the ptemp each deck issues).
 
     Absent from a scene's records and identity when equal to :data:`RECORDED_NUMERICS` (not to
     today's defaults).

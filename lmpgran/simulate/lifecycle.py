@@ -66,7 +66,7 @@ def refuse_existing_run(workdir: str | Path | RunDir) -> None:
                          "for a longer one, or a new directory")
     if rundir.checkpoints():
         raise InputError(f"workdir: {rundir.path} holds an unfinished run; continue it with "
-                         f"'lmpgran run --resume {rundir.path}', or use a new directory")
+                         f"'lmpgran resume {rundir.path}', or use a new directory")
 
 
 def holder(rundir: RunDir) -> str | None:
