@@ -55,6 +55,8 @@ CASES = [
     ("run-quick-plane-shear", {}, ["run", "plane-shear", "--quick"], "--quick"),
     ("run-preset-with-flags", {}, ["run", "psg-30-a", "--E", "2000"], "preset"),
     ("resume-not-a-run", {}, ["resume", "in"], "not an lmpgran run directory"),
+    ("resume-with-a-scene-flag", {}, ["resume", "in", "--I", "0.2"], "unrecognized arguments: --I"),
+    ("extend-not-a-run", {}, ["extend", "in", "--strain", "2"], "not an lmpgran run directory"),
     ("run-over-unfinished", {"checkpoint.a.restart": ""}, ["run", "plane-shear", "--out", "in"],
      "holds an unfinished run; continue it with 'lmpgran resume in'"),
     ("deck-unknown-preset", {}, ["deck", "psg-99-z", "--out", "out/d"], "unknown scene 'psg-99-z'"),

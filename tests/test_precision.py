@@ -162,7 +162,8 @@ def test_a_max_strain_too_small_is_said_plainly(tmp_path):
     summary = result.summary()
     assert "precision: target 0.2% NOT met (relative error of mu" in summary and "stopped at max_strain 1.2" in summary
     # The reason names n_eff when that fell short too (fewer than 20 independent samples).
-    assert ("n_eff" in summary) == (reached["mu"]["n_eff"] < 20)
+    line = next(line for line in summary.splitlines() if line.startswith("precision: "))
+    assert ("n_eff" in line) == (reached["mu"]["n_eff"] < 20)
 
 
 @pytest.mark.lammps
@@ -345,3 +346,38 @@ def test_an_unmet_target_says_why():
     assert unmet_reason(entry) == "relative error of mu 1.2% > 1% and n_eff 14 < 20"
     assert unmet_reason({**entry, "relative_error": 0.005}) == "n_eff 14 < 20"
     assert unmet_reason({**entry, "mu": {"n_eff": 40.0}}) == "relative error of mu 1.2% > 1%"
+
+
+
+def _thermo(strain, phi):
+    alternating = (-1.0) ** np.arange(len(strain))
+    flat = 1.0 + 1e-3 * alternating
+    return pd.DataFrame({"step": np.arange(1, len(strain) + 1) * 10, "strain": strain,
+                         "mu": 0.4 + 0.004 * alternating, "phi": phi + 1e-5 * alternating, "Pxx": flat, "Pyy": flat})
+
+
+def test_a_detected_window_is_the_results_window_on_every_signal():
+    # μ is steady at once, φ relaxes over a strain of order 1: the run reports μ after φ's
+    # transient, and its precision is that of the same window.
+    strain = np.arange(1, 401) * 0.01
+    thermo = _thermo(strain, 0.80 + 0.004 * np.exp(-strain / 0.3))
+    scene = PlaneShear(strain=4.0, target_error=0.01, max_strain=100)
+    window = lmpgran.rundir.thermo.steady_start(thermo)
+    found = lmpgran.simulate.precision.precision_of(scene, thermo)
+    assert window["signal"] == "phi" and window["strain"] > 0.5 and window["steady"]
+    assert found.detected and found.steady and found.transient_strain == window["strain"]
+    assert found.mu == stats.estimate(thermo["mu"][strain >= window["strain"]], warn=False)
+
+
+def test_a_run_with_less_than_half_left_after_the_transient_never_meets_its_target():
+    # Strain 0.8: the window starts at the floor 0.5, leaving 38 % of the run. μ is within the
+    # target there, yet the run is not steady, so it goes on to at least twice the floor.
+    strain = np.arange(1, 81) * 0.01
+    thermo = _thermo(strain, np.full(80, 0.8))
+    scene = PlaneShear(strain=0.8, target_error=0.4, max_strain=100)
+    found = lmpgran.simulate.precision.precision_of(scene, thermo)
+    assert found.transient_strain == 0.5 and not found.steady
+    assert found.mu.relative_error < scene.target_error and not found.met
+    assert next_strain(scene, thermo) == pytest.approx(1.0)
+    entry = lmpgran.simulate.precision.report(scene, thermo)
+    assert entry["steady"] is False and "not steady" in lmpgran.simulate.precision.unmet_reason(entry)

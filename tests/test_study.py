@@ -90,9 +90,13 @@ def test_presets_are_a_base_that_keys_override(tmp_path):
                                 "[[case]]\npreset='psg-30-a'\npreset_quick=true\n")
     pf, psg = load_study(path).jobs
     assert pf.scene == preset("pf-40-b", time=600.0) and psg.scene == preset("psg-30-a", quick=True)
+    def toml(v):  # a value as TOML writes it (a table inline)
+        return "{ " + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + " }" if isinstance(v, dict) \
+            else repr(v).replace("'", '"').replace("True", "true").replace("False", "false")
+
     explicit = study_file(tmp_path, "[study]\nname='x'\n[scene]\n" + "\n".join(
-        f"{k} = {v!r}" for k, v in pf.scene.to_dict().items() if k != "material" and v is not None
-    ).replace("'", '"') + f"\nmaterial = {{ youngs_modulus = {pf.scene.material.youngs_modulus} }}\n", "e.toml")
+        f"{k} = {toml(v)}" for k, v in pf.scene.to_dict().items() if k != "material" and v is not None
+    ) + f"\nmaterial = {{ youngs_modulus = {pf.scene.material.youngs_modulus} }}\n", "e.toml")
     assert load_study(explicit).jobs[0].key == pf.key  # the same state point, however written
     with pytest.raises(InputError, match="unknown preset 'pf-99'"):
         load_study(study_file(tmp_path, "[study]\nname='x'\n[scene]\npreset='pf-99'\n", "bad.toml"))

@@ -6,7 +6,10 @@ until its ``max_strain``. The engine asks :func:`next_strain` each time the run 
 current length; this module reads thermo tables only and never runs LAMMPS.
 
 The steady window starts at the scene's ``transient_strain``, or, when the scene leaves it
-unset (None), where :func:`lmpgran.stats.detect_transient` puts the end of mu's transient.
+unset (None), where the run's results put it (:func:`lmpgran.rundir.thermo.steady_start`: the
+latest transient of μ, φ, Pxx and Pyy, never before strain 0.5), so that the precision met is
+that of the μ the run reports. A detected window that leaves less than half of the run is not
+steady, and its precision is never met.
 
 The error of a mean falls as 1/sqrt(length): the next length is the steady window needed at
 that rate, times a margin, but at most twice the current strain (an error bar from a short
@@ -20,7 +23,8 @@ import math
 
 import pandas as pd
 
-from ..stats import MIN_INDEPENDENT, Estimate, detect_transient, estimate
+from ..rundir.thermo import steady_start
+from ..stats import MIN_INDEPENDENT, Estimate, estimate
 
 #: The steady window asked for is this much longer than the 1/sqrt(length) law says.
 MARGIN = 1.2
@@ -30,33 +34,34 @@ MIN_GROWTH, MAX_GROWTH = 1.1, 2.0
 
 @dataclasses.dataclass(frozen=True)
 class Precision:
-    """The steady mu of a run so far, where its steady window starts, and the verdict."""
+    """The steady mu of a run so far, where its steady window starts, whether that start was
+    detected (rather than the scene's ``transient_strain``) and left a steady run, and the
+    verdict."""
 
     mu: Estimate
     transient_strain: float
     detected: bool
     target_error: float
+    steady: bool = True
 
     @property
     def met(self) -> bool:
-        """Within the target, on enough independent samples for the error bar to be trusted."""
-        return self.mu.relative_error <= self.target_error and self.mu.n_eff >= MIN_INDEPENDENT
-
-
-def steady_mu(scene, thermo: pd.DataFrame) -> tuple[Estimate, float, bool]:
-    """mu over the steady window, the strain where that window starts, and whether that
-    start was detected (rather than the scene's ``transient_strain``)."""
-    mu, strain = thermo["mu"].to_numpy(float), thermo["strain"].to_numpy(float)
-    transient = scene.transient_strain
-    detected = transient is None
-    if detected:
-        transient = detect_transient(mu, strain).at if len(mu) else 0.0
-    return estimate(mu[strain >= transient], warn=False), float(transient), detected
+        """Steady, within the target, on enough independent samples for the error bar to be
+        trusted."""
+        return self.steady and self.mu.relative_error <= self.target_error and self.mu.n_eff >= MIN_INDEPENDENT
 
 
 def precision_of(scene, thermo: pd.DataFrame) -> Precision:
-    mu, transient, detected = steady_mu(scene, thermo)
-    return Precision(mu, transient, detected, scene.target_error)
+    """μ over the run's steady window so far, with the window :func:`steady_start` gives
+    (or the scene's ``transient_strain``)."""
+    mu, strain = thermo["mu"].to_numpy(float), thermo["strain"].to_numpy(float)
+    if scene.transient_strain is not None:
+        transient, detected, steady = float(scene.transient_strain), False, True
+    else:
+        window = steady_start(thermo) if len(mu) else {"strain": 0.0, "steady": False}
+        transient, detected, steady = float(window["strain"]), True, bool(window["steady"])
+    return Precision(estimate(mu[strain >= transient], warn=False), transient, detected,
+                     scene.target_error, steady)
 
 
 def next_strain(scene, thermo: pd.DataFrame) -> float | None:
@@ -70,7 +75,9 @@ def next_strain(scene, thermo: pd.DataFrame) -> float | None:
     steady = max(scene.strain - found.transient_strain, scene.thermo_strain)
     ratio = found.mu.relative_error / scene.target_error if math.isfinite(found.mu.relative_error) else math.inf
     needed = steady * max(ratio**2, MIN_INDEPENDENT / max(found.mu.n_eff, 1.0)) * MARGIN
-    strain = min(max(found.transient_strain + needed, MIN_GROWTH * scene.strain), MAX_GROWTH * scene.strain)
+    # Not steady yet: at least half of the run must follow the transient (steady_start's rule).
+    floor = 2 * found.transient_strain if not found.steady else 0.0
+    strain = min(max(found.transient_strain + needed, floor, MIN_GROWTH * scene.strain), MAX_GROWTH * scene.strain)
     return min(strain, scene.max_strain)
 
 
@@ -84,6 +91,7 @@ def report(scene, thermo: pd.DataFrame) -> dict:
         "mu": found.mu.to_dict(),
         "transient_strain": found.transient_strain,
         "transient_detected": found.detected,
+        "steady": found.steady,
         "met": found.met,
         "strain": scene.strain,
         "max_strain": scene.max_strain,
@@ -102,8 +110,8 @@ def summary_line(entry: dict) -> str:
 
 
 def unmet_reason(entry: dict) -> str:
-    """Why a run to a precision fell short: the error, too few independent samples, or both."""
-    reasons = []
+    """Why a run to a precision fell short: not steady, the error, too few independent samples."""
+    reasons = [] if entry.get("steady", True) else ["not steady: less than half of the run after the transient"]
     if not entry["relative_error"] <= entry["target_error"]:
         reasons.append(f"relative error of mu {100 * entry['relative_error']:.3g}% > {100 * entry['target_error']:.3g}%")
     n_eff = (entry.get("mu") or {}).get("n_eff", math.nan)
