@@ -1,21 +1,34 @@
-"""Calibrating a nonlocal model on measured profiles: the cooperative model's A, or the
-prefactor k of the cluster length l = k d/sqrt(I), fitted in log space (issue 15)."""
+"""Calibrating the continuum models on measured profiles, and predicting others with no refit.
+
+* :func:`fit_nonlocal`: the cooperative model's A, or the prefactor k of the cluster length
+  l = k d/sqrt(I), fitted in log space on one or several profiles (issue 15);
+* :func:`calibrate` then :func:`predict` (issue 24): the local law fitted on plane-shear runs and
+  A and k on a few wall rows, once; then the I(y) of held-out rows predicted by each model at
+  those values and scored by its log error.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
+from .. import fmt
 from ..display import html_table
 from ..errors import InputError
 from ..stats import Estimate, statistical_inefficiency
 from .compare import Comparison, compare, log_errors, measure_noise_floor, measured, resolved_strips
 from .models import DEFAULT_LAW, MODELS
+from .rheology import FORMS, LocalFit, fit_rheology
 
 #: model -> (the keyword of the fitted parameter in the model function, the paper's value).
 PARAMETERS = {"cooperative": ("A", 0.41), "cluster": ("k", 1.0)}
+#: The (low, high) search of a fitted A or k, unless told otherwise.
+DEFAULT_BOUNDS = (0.01, 10.0)
 
 
 @dataclass(frozen=True)
@@ -49,7 +62,7 @@ class NonlocalFit:
 
 
 def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=None,
-                 noise_floor: float | None = None, bounds=(0.01, 10.0), d: float = 1.0,
+                 noise_floor: float | None = None, bounds=DEFAULT_BOUNDS, d: float = 1.0,
                  rho: float = 1.0) -> NonlocalFit:
     """Fit A (``model="cooperative"``) or k (``model="cluster"``) to one or several profiles.
 
@@ -109,3 +122,290 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     at_bound = bool(np.isclose(value, low, rtol=1e-6) or np.isclose(value, high, rtol=1e-6))
     return NonlocalFit(model, name, value, error, float(np.sqrt(np.mean(residuals ** 2))), n,
                        float(g), at_bound, comparisons)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The outcome of :func:`calibrate`: every constant of the three models, fitted once.
+
+    ``local`` is the fit of mu(I) on the plane-shear runs (its law is ``law``); ``cooperative``
+    and ``cluster`` are the fits of A and k (:class:`NonlocalFit`) under that law, on the wall
+    rows named in ``rows`` (their walls in ``walls``), searched within ``bounds`` (model ->
+    (low, high)). A fit whose ``at_bound`` is true ended on a bound of its search: its value is
+    that bound, not a measurement, and :meth:`notes` and every view say so. ``d`` and ``rho`` are
+    the units the fits used; :func:`predict` uses them too.
+
+    A NonlocalFit's ``error`` holds the law fixed. ``law_errors`` (parameter -> number) is what
+    the law's own uncertainty adds: A and k refitted with each law parameter one standard error
+    either side, the derivatives so found carried through the law's covariance (A moves with
+    mu0, which sets where the flow creeps). ``errors`` is the total, the two in quadrature;
+    every view shows it.
+    """
+
+    local: LocalFit
+    cooperative: NonlocalFit
+    cluster: NonlocalFit
+    rows: tuple
+    walls: dict
+    bounds: dict
+    law_errors: dict
+    d: float = 1.0
+    rho: float = 1.0
+    #: A digest of each calibration row's data, so that a renamed copy is not taken as held out.
+    fingerprints: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def law(self):
+        """The local law fitted on the plane-shear runs."""
+        return self.local.law
+
+    @property
+    def fits(self) -> dict[str, NonlocalFit]:
+        """model -> its :class:`NonlocalFit` (cooperative, cluster)."""
+        return {"cooperative": self.cooperative, "cluster": self.cluster}
+
+    @property
+    def errors(self) -> dict[str, float]:
+        """parameter (A, k) -> its standard error, the fit's and the law's in quadrature."""
+        return {fit.parameter: float(np.hypot(fit.error, self.law_errors[fit.parameter]))
+                for fit in self.fits.values()}
+
+    @property
+    def at_bound(self) -> dict[str, bool]:
+        """model -> whether its parameter ended on a bound of the search."""
+        return {model: fit.at_bound for model, fit in self.fits.items()}
+
+    def notes(self) -> dict[str, str]:
+        """model -> what its fitted parameter is when it is a bound, e.g. ``"A at its upper
+        bound 10: a bound, not a value"``; models fitted inside their bounds are left out."""
+        out = {}
+        for model, fit in self.fits.items():
+            if fit.at_bound:
+                low, high = self.bounds[model]
+                side = "lower" if abs(fit.value - low) <= abs(fit.value - high) else "upper"
+                out[model] = f"{fit.parameter} at its {side} bound {fit.value:g}: a bound, not a value"
+        return out
+
+    def parameter_text(self, model: str) -> str:
+        """A or k as text: ``value ± error`` (the total of :attr:`errors`), or the note of
+        :meth:`notes` at a bound."""
+        fit = self.fits[model]
+        return self.notes().get(model) or \
+            f"{fit.parameter} = {fmt.estimate(fit.value, self.errors[fit.parameter])}"
+
+    def __repr__(self) -> str:  # the fields hold every profile twice over: say what counts
+        constants = ", ".join(self.parameter_text(model) for model in self.fits)
+        return f"Calibration(rows={self.rows!r}, law={self.law!r}, {constants})"
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the law, A and k, and the rows they were fitted on."""
+        law = ", ".join(f"{name} = {fmt.estimate(value, self.local.errors[name])}"
+                        for name, value in self.local.values.items())
+        constants = {model: self.parameter_text(model) if fit.at_bound else
+                     f"{self.parameter_text(model)} (fit ± {fmt.number(fit.error, 2)}, "
+                     f"law ± {fmt.number(self.law_errors[fit.parameter], 2)})"
+                     for model, fit in self.fits.items()}
+        return html_table(f"Calibration on {', '.join(map(str, self.rows))}", {
+            f"law ({self.local.form}, {self.local.n} plane-shear runs)": law, **constants,
+            "scored strips": self.cooperative.n_layers})
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The outcome of :func:`predict`: each held-out row scored under ``calibration``.
+
+    ``comparisons`` maps each held-out row to its :class:`~.compare.Comparison` (the law is
+    named ``"calibrated"`` in its ``errors``). ``log_rms`` gives row -> model -> the log error,
+    the RMS of log10(I_model/I_DEM) over the row's scored strips (``n_layers``), the score the
+    report ranks the models by; :meth:`table` has them as a DataFrame.
+    """
+
+    calibration: Calibration
+    comparisons: dict[str, Comparison]
+
+    @property
+    def log_rms(self) -> dict[str, dict[str, float]]:
+        return {row: {model: float(c.errors.loc[model, "log_rms"]) for model in MODELS}
+                for row, c in self.comparisons.items()}
+
+    @property
+    def n_layers(self) -> dict[str, int]:
+        return {row: int(c.errors["n_layers"].iloc[0]) for row, c in self.comparisons.items()}
+
+    @property
+    def best(self) -> dict[str, str]:
+        """row -> the model with the smallest log error there."""
+        return {row: min(errors, key=errors.get) for row, errors in self.log_rms.items()}
+
+    def table(self) -> pd.DataFrame:
+        """One row per held-out row: each model's log error, the number of scored strips, and
+        ``at_bound``, which names a calibrated parameter that is a bound (empty when none is)."""
+        notes = "; ".join(self.calibration.notes().values())
+        frame = pd.DataFrame.from_dict(self.log_rms, orient="index", columns=list(MODELS))
+        frame = frame.assign(n_layers=pd.Series(self.n_layers), at_bound=notes)
+        frame.index.name = "row"
+        return frame
+
+    def __repr__(self) -> str:
+        return f"Prediction({self.calibration!r})\n{self.table().to_string()}"
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the calibration it rests on, then the table of log errors."""
+        calibration = self.calibration
+        return html_table("Prediction: log10(I_model/I_DEM), RMS over the scored strips", {
+            "calibrated on": ", ".join(map(str, calibration.rows)),
+            **{model: calibration.parameter_text(model) for model in calibration.fits}},
+            table=self.table())
+
+
+def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=(0.0, np.inf),
+              min_I: float | None = None, bounds=DEFAULT_BOUNDS, noise_floor: float | None = None,
+              d: float = 1.0, rho: float = 1.0) -> Calibration:
+    """Fit every constant of the three models once: mu(I) on plane shear, A and k on wall rows.
+
+    ``plane_shear`` is what :func:`~.rheology.fit_rheology` takes as its points: a summary table
+    (columns ``I``, ``mu`` and optionally ``mu_err``), a list of runs, or a tuple of arrays
+    ``(I, mu)`` or ``(I, mu, sigma)``; ``form``, ``I_range`` and ``min_I`` choose the law and the
+    runs it is fitted on. ``profiles`` maps row names to strip profiles (DataFrames, as
+    :func:`~.compare.compare` takes), e.g. ``{"psg-30-a": p1, "pf-40-a": p2}``; A and k are each
+    fitted on all of them together by :func:`fit_nonlocal`, under the fitted law. ``walls`` maps
+    row names to their walls entry, one for each row when given (None: compare's default, the
+    first and last strip), and may hold other rows' too, so that one mapping serves both calls.
+    ``bounds`` is the (low, high) search of both parameters, or a mapping model -> bounds
+    for either. Then :func:`predict` scores held-out rows with no refit.
+    """
+    rows = _rows(profiles)
+    walls = _walls(walls, rows)
+    if isinstance(bounds, Mapping):
+        unknown = [m for m in bounds if m not in PARAMETERS]
+        if unknown:
+            raise InputError(f"bounds: unknown model(s) {unknown}; choose from {list(PARAMETERS)}")
+    else:
+        bounds = dict.fromkeys(PARAMETERS, bounds)
+    try:
+        bounds = {model: tuple(bounds.get(model, DEFAULT_BOUNDS)) for model in PARAMETERS}
+    except TypeError:
+        raise InputError(f"bounds must be (low, high) or a mapping model -> (low, high), got {bounds}") from None
+    local = _fit_law(plane_shear, form=form, I_range=I_range, min_I=min_I)
+    fits, law_errors = {}, {}
+    for model in PARAMETERS:
+        def fit_under(law, model=model):
+            return fit_nonlocal(list(rows.values()), model=model, law=law,
+                                walls=[walls[name] for name in rows], noise_floor=noise_floor,
+                                bounds=bounds[model], d=d, rho=rho)
+        try:
+            fits[model] = fit_under(local.law)
+        except InputError as exc:  # name calibrate's parameter, not fit_nonlocal's
+            raise InputError(re.sub(r"^profile\b:? ?", "profiles: ", str(exc))) from None
+        law_errors[fits[model].parameter] = _law_error(local, fits[model].value, fit_under)
+    return Calibration(local, fits["cooperative"], fits["cluster"], tuple(rows), walls, bounds,
+                       law_errors, float(d), float(rho),
+                       {name: _fingerprint(p) for name, p in rows.items()})
+
+
+def _law_error(local: LocalFit, value: float, fit_under) -> float:
+    """The standard error a fitted A or k takes from the law's: the derivative of the value with
+    respect to each law parameter, by differences one standard error either side of it (one
+    side where the other makes no law; inf where neither does), through the law's covariance."""
+    names = list(local.values)
+    gradient = np.zeros(len(names))
+    for i, name in enumerate(names):
+        step = local.errors[name]
+        if step == 0:  # an exact law (noise-free points) lends nothing
+            continue
+        if not np.isfinite(step):
+            return float("inf")
+        values = {0.0: value}
+        for side in (1.0, -1.0):
+            try:
+                law = FORMS[local.form][0](**{**local.values, name: local.values[name] + side * step})
+                values[side] = fit_under(law).value
+            except InputError:
+                continue
+        low, high = min(values), max(values)
+        if low == high:
+            return float("inf")
+        gradient[i] = (values[high] - values[low]) / ((high - low) * step)
+    return float(np.sqrt(max(gradient @ local.covariance @ gradient, 0.0)))
+
+
+def predict(calibration: Calibration, profiles, *, walls=None,
+            noise_floor: float | None = None) -> Prediction:
+    """Predict the I(y) of held-out rows with every model at its calibrated constants, no refit.
+
+    ``profiles`` maps row names to strip profiles and ``walls`` row names to their walls, as in
+    :func:`calibrate`; none of them may be a calibration row (by name or by data), since scoring
+    a model on the row its constant was fitted on is not a prediction. Each row is scored by
+    :func:`~.compare.compare` under the calibrated law with A and k as calibrated (its own noise
+    floor, or ``noise_floor``).
+    """
+    if not isinstance(calibration, Calibration):
+        raise InputError(f"calibration must be what calibrate() returns, got {type(calibration).__name__}")
+    rows = _rows(profiles)
+    walls = _walls(walls, rows)
+    seen = {digest: name for name, digest in calibration.fingerprints.items()}
+    for name, profile in rows.items():
+        if name in calibration.rows:
+            raise InputError(f"profiles: {name!r} is a calibration row; predict on held-out rows only")
+        if _fingerprint(profile) in seen:
+            raise InputError(f"profiles: {name!r} holds the data of calibration row "
+                             f"{seen[_fingerprint(profile)]!r}; predict on held-out rows only")
+    constants = {fit.parameter: fit.value for fit in calibration.fits.values()}
+    comparisons = {name: compare(profile, models=tuple(MODELS), laws={"calibrated": calibration.law},
+                                 walls=walls[name], noise_floor=noise_floor, d=calibration.d,
+                                 rho=calibration.rho, **constants)
+                   for name, profile in rows.items()}
+    return Prediction(calibration, comparisons)
+
+
+def _rows(profiles) -> dict:
+    """The mapping row name -> strip profile, checked (each named in its own error)."""
+    if not isinstance(profiles, Mapping):
+        raise InputError(f"profiles must be a mapping row name -> strip profile DataFrame, "
+                         f"got {type(profiles).__name__}")
+    if not profiles:
+        raise InputError("profiles: give at least one row (name -> strip profile DataFrame)")
+    for name, profile in profiles.items():
+        try:
+            measured(profile)
+        except InputError as exc:
+            raise InputError(f"profiles[{name!r}]: {exc}") from None
+    return dict(profiles)
+
+
+def _walls(walls, rows: dict) -> dict:
+    """row name -> walls entry for every row: all None (compare's default) without ``walls``;
+    with it, one entry per row is needed (a misspelt name is not silently defaulted), and
+    entries of other rows are ignored, so that one mapping serves calibrate and predict."""
+    if walls is None:
+        return dict.fromkeys(rows)
+    if not isinstance(walls, Mapping):
+        raise InputError(f"walls must be a mapping row name -> wall positions, got {type(walls).__name__}")
+    missing = [name for name in rows if name not in walls]
+    if missing:
+        raise InputError(f"walls: no entry for row(s) {missing}; give one per profile "
+                         f"(None for the default, the first and last strip)")
+    return {name: walls[name] for name in rows}
+
+
+def _fit_law(plane_shear, **options) -> LocalFit:
+    """fit_rheology on the plane-shear points, its errors about the points naming plane_shear."""
+    # (I, mu) or (I, mu, sigma), sigma an array or one number; a tuple of runs has no 1-D arrays.
+    arrays = isinstance(plane_shear, tuple) and len(plane_shear) in (2, 3) and \
+        all(np.ndim(v) == 1 for v in plane_shear[:2])
+    try:
+        return fit_rheology(*plane_shear, **options) if arrays else fit_rheology(plane_shear, **options)
+    except InputError as exc:
+        first = re.split(r"[\s:]", str(exc), maxsplit=1)[0]
+        if first in ("I", "mu", "sigma"):
+            raise InputError(f"plane_shear: {exc}") from None
+        raise
+
+
+def _fingerprint(profile: pd.DataFrame) -> str:
+    """A digest of what the models and the scores read from a profile (y, mu, P, I)."""
+    m = measured(profile)
+    digest = hashlib.sha1()
+    for values in (m.y, m.mu, m.P, m.I):
+        digest.update(np.ascontiguousarray(values, dtype=float).tobytes())
+    return digest.hexdigest()
