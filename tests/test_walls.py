@@ -30,8 +30,11 @@ from lmpgran.scenes.walls import FLOW, wall_layout
 from _stats import assert_equivalent, difference
 from _seed import seed
 
-#: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length.
-PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=300, profile_time=2, seed=seed(2))
+#: Steady PSG: 16d layer, wall at 0.8 sqrt(P/rho), weight 0.75 P_w per length. Time 450: the gap
+#: fluctuates over times of 50-100, and at 300 one realisation (LMPGRAN_TEST_SEED=2) read such a
+#: swing (0.16 d) as a drift, so that no steady window was detected and the last third left σ
+#: of the momentum balance at 0.4 of its tolerance.
+PSG = ShearWithGravity(height=16, wall_velocity=0.8, gravity_number=0.06, time=450, profile_time=2, seed=seed(2))
 #: Steady PF: 16d layer, wall shear stress ~0.48 P_w (at pf-40-a's 0.58 this thin layer keeps
 #: accelerating through t = 200, and the steady window is not found).
 PF = Poiseuille(height=16, gravity_number=0.075, time=200, profile_time=2, seed=seed(2))

@@ -117,8 +117,8 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     s2 = float(residuals @ residuals) / (n - 1)
     error = float(np.sqrt(g * s2 / jtj)) if jtj > 0 else float("inf")
     comparisons = [compare(p, models=(model,), law=law, walls=w, d=d, rho=rho,
-                           noise_floor=floor, **{name: value})
-                   for p, (m, w, floor, _) in zip(profiles, cases)]
+                           noise_floor=noise_floor, **{name: value})  # None: compare measures (and says so)
+                   for p, (_, w, _, _) in zip(profiles, cases)]
     at_bound = bool(np.isclose(value, low, rtol=1e-6) or np.isclose(value, high, rtol=1e-6))
     return NonlocalFit(model, name, value, error, float(np.sqrt(np.mean(residuals ** 2))), n,
                        float(g), at_bound, comparisons)
@@ -297,13 +297,13 @@ def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=
             fits[model] = fit_under(local.law)
         except InputError as exc:  # name calibrate's parameter, not fit_nonlocal's
             raise InputError(re.sub(r"^profile\b:? ?", "profiles: ", str(exc))) from None
-        law_errors[fits[model].parameter] = _law_error(local, fits[model].value, fit_under)
+        law_errors[fits[model].parameter] = law_share_of_error(local, fits[model].value, fit_under)
     return Calibration(local, fits["cooperative"], fits["cluster"], tuple(rows), walls, bounds,
                        law_errors, float(d), float(rho),
                        {name: _fingerprint(p) for name, p in rows.items()})
 
 
-def _law_error(local: LocalFit, value: float, fit_under) -> float:
+def law_share_of_error(local: LocalFit, value: float, fit_under) -> float:
     """The standard error a fitted A or k takes from the law's: the derivative of the value with
     respect to each law parameter, by differences one standard error either side of it (one
     side where the other makes no law; inf where neither does), through the law's covariance."""

@@ -140,7 +140,8 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     body += section_fig2(sweep, figures)
     if rheology is not sweep:
         body += section_finite_size(rheology, sweep)
-    rheology_lines, fitted_law = section_rheology(rheology)
+    rheology_lines, fitted = section_rheology(rheology)
+    fitted_law = fitted.law if fitted is not None else None
     body += rheology_lines + section_contacts(rheology_dirs, figures)
     size_fits = [size_fit_or_none(lengths) for lengths in sweep["lengths"]]
     analysis_figures.cluster_pdf([(f"I = {r['I']:.3g}", r["lengths"], f) for (_, r), f in zip(sweep.iterrows(), size_fits)],
@@ -167,7 +168,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     per_row, not_pooled = one_per_row(flowing, heights)
     left_out = {**no_profile, **not_flowing}
     body += section_walls(comparisons, left_out, scales, figures)
-    body += section_calibration(comparisons, fitted_law)
+    body += section_calibration(comparisons, fitted)
     body += section_xi_over_ell(scales, heights, {**left_out, **not_pooled})
 
     claims = (rheology_claims(rheology) + alpha_claims(alpha, cutoff_scaling(sweep, size_fits))

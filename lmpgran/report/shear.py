@@ -179,9 +179,9 @@ def section_finite_size(small: pd.DataFrame, large: pd.DataFrame) -> list[str]:
 
 def section_rheology(sweep: pd.DataFrame):
     """The three forms of mu(I) over the paper's I range and over the range run; returns the
-    report lines and the law of the form the runs support (over the range run)."""
+    report lines and the LocalFit of the form the runs support (over the range run)."""
     ranges = {"paper's range (5e-4 ≤ I ≤ 0.1)": PAPER_I_RANGE, "range run": (0.0, np.inf)}
-    rows, fitted_law = [], None
+    rows, fitted = [], None
     for name, I_range in ranges.items():
         try:
             best, fits = select_rheology(sweep["I"], sweep["mu"], sweep["mu_err"], I_range=I_range)
@@ -195,18 +195,18 @@ def section_rheology(sweep: pd.DataFrame):
                          ", ".join(f"{k} = {fmt.estimate(v, f.errors[k])}" for k, v in f.values.items()),
                          "runs": f.n, "χ²/dof": fmt.number(f.chi2_dof, 3), "AIC": fmt.number(f.aic, 3)})
         if I_range == ranges["range run"]:
-            fitted_law = fits[best].law
+            fitted = fits[best]
     lines = ["", "## Local rheology in three forms", "",
              "Weighted least squares on the plane-shear runs (μ error bars from lmpgran.stats): the paper's "
              "line μ0 + b I, Jop's μs + (μ2 − μs)/(1 + I0/I) and μ0 + c Iⁿ. The chosen form has the lowest "
              "AIC = χ² + 2k, a form with more parameters only if it beats every simpler one by more than 2. "
              "A fit whose parameters the runs do not bound says \"not determined\".",
              "", table(pd.DataFrame(rows))]
-    if fitted_law is not None:
-        described = ", ".join(f"{k} = {v:.3g}" for k, v in vars(fitted_law).items())
+    if fitted is not None:
+        described = ", ".join(f"{k} = {v:.3g}" for k, v in vars(fitted.law).items())
         lines += ["", f"The wall flows below are also scored with the law chosen over the range run: "
-                      f"{type(fitted_law).__name__}({described})."]
-    return lines, fitted_law
+                      f"{type(fitted.law).__name__}({described})."]
+    return lines, fitted
 
 
 def section_contacts(job_dirs: list[Path], figures: Path) -> list[str]:

@@ -10,6 +10,7 @@ import pandas as pd
 
 from .. import fmt
 from ..continuum import LocalRheology, fit_nonlocal
+from ..continuum.calibrate import law_share_of_error
 from ..continuum import figures as model_figures
 from ..continuum.compare import REGIONS, SCORE_STRAIN
 from ..stats import mean_over_runs
@@ -86,31 +87,40 @@ def section_walls(comparisons, left_out: dict[str, str], scales: dict, figures: 
     return lines
 
 
-def section_calibration(comparisons, fitted_law) -> list[str]:
-    """The cooperative A and the cluster prefactor k fitted on all wall profiles at once."""
+def section_calibration(comparisons, fitted=None) -> list[str]:
+    """The cooperative A and the cluster prefactor k fitted on all wall profiles at once, under
+    the paper's law and under ``fitted`` (the LocalFit of the plane-shear runs), whose own
+    uncertainty is carried into A and k (:func:`lmpgran.continuum.calibrate.law_share_of_error`)."""
     if not comparisons:
         return []
     profiles = [c.profile.drop(columns=["scored", "region"]) for _, c in comparisons]
-    laws = {"paper": LocalRheology(PAPER["mu0"], PAPER["b"])}
-    if fitted_law is not None:
-        laws["fitted"] = fitted_law
+    laws = {"paper": (LocalRheology(PAPER["mu0"], PAPER["b"]), None)}
+    if fitted is not None:
+        laws["fitted"] = (fitted.law, fitted)
     rows = []
-    for law_name, law in laws.items():
+    for law_name, (law, local) in laws.items():
         for model, paper in (("cooperative", 0.41), ("cluster", 1.0)):
+            def fit_under(law, model=model):
+                return fit_nonlocal(profiles, model=model, law=law)
             try:
-                f = fit_nonlocal(profiles, model=model, law=law)
+                f = fit_under(law)
+                share = 0.0 if local is None else law_share_of_error(local, f.value, fit_under)
             except Exception as exc:  # a fit that cannot run is reported, not hidden
                 rows.append({"law": law_name, "model": model, "fitted": f"failed: {exc}"})
                 continue
+            error = math.hypot(f.error, share)
             rows.append({"law": law_name, "model": model, "parameter": f.parameter, "paper": paper,
-                         "fitted": fmt.estimate(f.value, f.error),
-                         "verdict": "at the search bound: not resolved" if f.at_bound else judge(f.value, f.error, paper),
+                         "fitted": fmt.estimate(f.value, error),
+                         "of which the law's": fmt.number(share, 2) if local is not None else "exact",
+                         "verdict": "at the search bound: not resolved" if f.at_bound else judge(f.value, error, paper),
                          "log_rms at fit": f.log_rms, "strips": f.n_layers, "g": f.inefficiency})
     return ["", "## Calibrating the nonlocal models on these wall runs", "",
             f"A (cooperative) and k in ℓ = k d/√I (cluster), fitted in log space on all {len(profiles)} wall "
             "profiles at once over the scored strips; error bars from the residual scatter, inflated by the "
-            "statistical inefficiency g of the residuals along y. Where ℓ is capped by the distance to a wall "
-            "or to μ = 0 at every strip, I(y) does not depend on k: a fitted k is then only a lower bound.", "",
+            "statistical inefficiency g of the residuals along y, and, under the fitted law, the law's own "
+            "uncertainty carried through (A and k move with μ0, which sets where the flow creeps). Where ℓ is "
+            "capped by the distance to a wall or to μ = 0 at every strip, I(y) does not depend on k: a fitted "
+            "k is then only a lower bound.", "",
             table(pd.DataFrame(rows))]
 
 
