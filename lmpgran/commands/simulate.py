@@ -271,8 +271,12 @@ def _deck(args) -> int:
     return 0
 
 
-#: The demo's sweep: (I, strain). 1000 grains; the run lengths keep it near a minute on one core.
-DEMO_SWEEP = [(0.1, 5.0), (0.04, 4.0), (0.015, 3.0)]
+#: The demo's sweep: (I, strain), 1000 grains, long enough for every error bar to rest on at least
+#: 20 independent samples. φ decorrelates over a strain of about 0.3 at I = 0.025 and 0.05 and
+#: 0.5-0.65 at I = 0.1 (measured: strain 10 gave n_eff(φ) = 32, 37 and 15, strain 16 at I = 0.1
+#: gave 21; strains 5, 4, 3 at I = 0.1, 0.04, 0.015 gave 18, 9 and 6). I >= 0.025 keeps the cost,
+#: which goes as strain / I, near two and a half minutes on 2 cores.
+DEMO_SWEEP = [(0.1, 24.0), (0.05, 10.0), (0.025, 10.0)]
 DEMO_GRAINS = 1000
 
 
@@ -280,7 +284,7 @@ def _demo(args) -> int:
     import numpy as np
 
     print(f"lmpgran demo: plane shear of {DEMO_GRAINS} discs (E = 1000 P, e = 0.5, mu_g = 0.5, +-20%),")
-    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after the transient detected on mu.")
+    print("Lees-Edwards boundaries at fixed Pyy = P, steady values after the transients of mu, phi, Pxx and Pyy.")
     print(f"Runs go to {args.out}; finished ones are reused, not rerun.\n")
     ranks = min(2, os.cpu_count() or 1)  # MPI over the cores a laptop or CI machine has
     scenes = [PlaneShear(grains=DEMO_GRAINS, inertial_number=i, strain=s) for i, s in DEMO_SWEEP]
