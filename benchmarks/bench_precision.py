@@ -143,7 +143,7 @@ def cost_figure(points, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len({p[0] for p in points}), figsize=(5.5 * len({p[0] for p in points}), 4.2),
+    fig, axes = plt.subplots(1, len({p[0] for p in points}), figsize=(5.5 * len({p[0] for p in points}), 4.8),
                              squeeze=False)
     for ax, inertial in zip(axes[0], sorted({p[0] for p in points}, reverse=True)):
         for k, (_, name, seconds, shift, error) in enumerate(p for p in points if p[0] == inertial):
@@ -152,10 +152,11 @@ def cost_figure(points, path: Path) -> None:
         ax.axhspan(-1, 1, color="0.9", zorder=0)
         ax.set_xscale("log")
         ax.set_xlabel("core-seconds to mu ± 1 % (pooled strain)")
-        ax.set_ylabel("mu shift from the default (%), ±1σ combined")
+        ax.set_ylabel("mu shift from the first row (%), ±1σ combined")
         ax.set_title(f"I = {inertial:g}", loc="left")
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()  # one legend, below, off the points
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.14, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
 

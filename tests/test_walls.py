@@ -14,6 +14,7 @@ import shutil
 import subprocess
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from lmpgran.cli import main
@@ -22,7 +23,8 @@ from lmpgran.simulate.engine import prepare_run_directory, resume, run
 from lmpgran.errors import InputError
 from lmpgran.lammps_env import lammps_module, lmp_executable
 from lmpgran.scenes.presets import PRESETS, QUICK_HEIGHT, TABLE_1, preset
-from lmpgran.analysis.profiles import PROFILES_FILE, below_planes, read_strips, strip_stresses
+from lmpgran.analysis.profiles import (PROFILES_FILE, below_planes, detect_steady, read_strips, steady_floor,
+                                      strip_stresses)
 from lmpgran.scenes import PROFILE_BIN, PROFILE_SUBSTRIPS, PlaneShear, Poiseuille, ShearWithGravity, scene_from_dict
 from lmpgran.stats import Estimate, estimate
 from lmpgran.scenes.walls import FLOW, wall_layout
@@ -526,3 +528,35 @@ def test_restitution_against_each_wall_is_e(wall, tmp_path, monkeypatch):
     timestep_error = np.abs(e - e.mean()).max()
     assert timestep_error < 0.01
     assert e.mean() == pytest.approx(0.5, abs=timestep_error)
+
+
+# ---- the steady window's floor (issue 23) ----------------------------------------------------
+
+@pytest.mark.lammps
+def test_a_run_cut_short_is_not_called_steady_before_the_floor(psg):
+    """Claim: a wall flow is never called steady before 0.1 H² (its momentum must cross the
+    layer first). Mechanism on the real PSG run: cut to its first 10 % and 20 %, the block
+    detection alone opens the window early (the reference blocks are themselves transient);
+    with the floor the window opens at it or is not detected."""
+    thermo, floor = psg.thermo, steady_floor(PSG.height)
+    assert floor == pytest.approx(0.1 * 16**2)
+    for fraction in (0.1, 0.2, 1.0):
+        cut = thermo[thermo["time"] <= fraction * PSG.time]
+        window = detect_steady(cut, floor_time=floor)
+        assert window.floor_time == floor
+        assert not window.detected or window.from_time >= floor
+    assert psg.record["steady_state"]["floor_time"] == floor
+
+
+def test_the_floor_moves_an_early_window_and_refuses_a_short_run():
+    # vx relaxes with time constant 5 and gap is flat: the blocks alone open near t = 20-30.
+    times = np.arange(1, 401) * 0.5
+    alternating = (-1.0) ** np.arange(len(times))
+    thermo = pd.DataFrame({"time": times, "vx": 0.2 + 0.2 * np.exp(-times / 5) + 1e-3 * alternating,
+                           "gap": 20 + 1e-3 * alternating})
+    free = detect_steady(thermo)
+    assert free.detected and free.from_time < 60
+    moved = detect_steady(thermo, floor_time=60.0)
+    assert moved.detected and moved.from_time == 60.0
+    short = detect_steady(thermo, floor_time=150.0)  # 50 of 200 left: under a third
+    assert not short.detected and short.floor_time == 150.0

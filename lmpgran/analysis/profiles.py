@@ -64,6 +64,18 @@ NOISE_FACTOR = 3.0
 RELATIVE_TOLERANCE = {"vx": 0.05, "gap": 0.005}
 #: The steady window must cover at least this fraction of the run to count as detected.
 MIN_STEADY_FRACTION = 1 / 3
+#: No wall flow is steady before STEADY_FLOOR_PER_H2 x H² (time in d sqrt(rho/P_w), H in d): the
+#: flow's momentum crosses the layer on a time that grows with its height. Measured (issue 23):
+#: on long runs the window opened at t = 23-34 (PSG, H = 16d, v_w = 0.8) and 60-75 (PSG, H = 30d);
+#: PF at H = 40d was still slowing at t = 600. Cut short, the same runs were called steady from
+#: t = 9.5-17.5, with v_x three times its final value (PSG at 30d). 0.1 H² (26 and 90) lies above
+#: every such early call and at or above the long runs' starts.
+STEADY_FLOOR_PER_H2 = 0.1
+
+
+def steady_floor(height: float) -> float:
+    """The earliest time a wall flow of ``height`` may be called steady (:data:`STEADY_FLOOR_PER_H2`)."""
+    return STEADY_FLOOR_PER_H2 * float(height) ** 2
 
 
 @dataclass(frozen=True)
@@ -74,6 +86,7 @@ class SteadyWindow:
     from_time: float
     to_time: float
     signals: tuple[str, ...]
+    floor_time: float = 0.0
 
     def as_record(self) -> dict:
         return {
@@ -81,25 +94,30 @@ class SteadyWindow:
             "from_time": self.from_time,
             "to_time": self.to_time,
             "signals": list(self.signals),
+            "floor_time": self.floor_time,
             "criterion": (f"block means of {' and '.join(self.signals)} within "
                           f"max({NOISE_FACTOR:g} x block noise, relative tolerance "
                           f"{RELATIVE_TOLERANCE}) of the last {REFERENCE_BLOCKS} of "
                           f"{DETECTION_BLOCKS} blocks, no drift beyond that across the window; "
-                          f"window >= {MIN_STEADY_FRACTION:.2g} of the run"),
+                          f"window >= {MIN_STEADY_FRACTION:.2g} of the run, never before the floor "
+                          f"{STEADY_FLOOR_PER_H2:g} H^2"),
         }
 
 
-def detect_steady(thermo: pd.DataFrame, signals: tuple[str, ...] = ("vx", "gap")) -> SteadyWindow:
+def detect_steady(thermo: pd.DataFrame, signals: tuple[str, ...] = ("vx", "gap"), *,
+                  floor_time: float = 0.0) -> SteadyWindow:
     """The steady window of a wall run, from the block means of ``signals`` (thermo columns).
 
-    The window opens after the last block whose mean is out of tolerance in any signal. It is
-    detected if it covers MIN_STEADY_FRACTION of the run and no signal drifts across it (a
-    linear fit of its block means changes by less than the tolerance); otherwise the last
-    third is returned with ``detected=False``.
+    The window opens after the last block whose mean is out of tolerance in any signal, and
+    never before ``floor_time`` (:func:`steady_floor` of the layer's height). It is detected if
+    it covers MIN_STEADY_FRACTION of the run and no signal drifts across it (a linear fit of its
+    block means changes by less than the tolerance); otherwise the last third is returned with
+    ``detected=False``.
     """
     times = thermo["time"].to_numpy()
     end = float(times[-1]) if len(times) else 0.0
-    undetected = SteadyWindow(False, end * (1 - MIN_STEADY_FRACTION), end, tuple(signals))
+    floor_time = float(floor_time)
+    undetected = SteadyWindow(False, end * (1 - MIN_STEADY_FRACTION), end, tuple(signals), floor_time)
     if len(thermo) < DETECTION_BLOCKS:
         return undetected
     blocks = np.array_split(np.arange(len(thermo)), DETECTION_BLOCKS)
@@ -117,13 +135,16 @@ def detect_steady(thermo: pd.DataFrame, signals: tuple[str, ...] = ("vx", "gap")
     # A thermo row averages the interval before its time stamp: the window opens at the end
     # of the last unsteady block.
     start = float(times[blocks[first_steady - 1][-1]]) if first_steady else 0.0
-    if end - start < MIN_STEADY_FRACTION * end:
+    if start < floor_time:  # the blocks from the floor on are the window
+        start = floor_time
+        first_steady = int(np.searchsorted(block_times, floor_time))
+    if end - start < MIN_STEADY_FRACTION * end or len(block_times) - first_steady < 2:
         return undetected
     for name in signals:
         slope = np.polyfit(block_times[first_steady:], means[name][first_steady:], 1)[0]
         if abs(slope) * (end - start) > tolerances[name]:
             return undetected
-    return SteadyWindow(True, start, end, tuple(signals))
+    return SteadyWindow(True, start, end, tuple(signals), floor_time)
 
 
 def read_strips(path: str | Path, columns: list[str] = STRIP_COLUMNS) -> pd.DataFrame:
@@ -303,7 +324,7 @@ def recording(scene, profiles: pd.DataFrame | None) -> dict:
 def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, Estimate], dict]:
     """Steady estimates of a wall run, its strip profiles (written next to run.json) and the
     steady-state and recording checks for run.json."""
-    window = detect_steady(thermo)
+    window = detect_steady(thermo, floor_time=steady_floor(scene.height))
     steady_rows = thermo[thermo["time"] > window.from_time]
     length = scene.width
     series = {
@@ -403,7 +424,9 @@ def wall_summary(scene, steady: dict[str, Estimate], record: dict) -> str:
     window = record["steady_state"]
     lines = [
         f"steady from t = {window['from_time']:.4g} to {window['to_time']:.4g}"
-        + ("" if window["detected"] else "   (NOT detected: last third used)"),
+        + ("" if window["detected"] else "   (NOT detected: last third used)")
+        + (f"   (never before the floor t = {window['floor_time']:.3g}, 0.1 H²)"
+           if window["detected"] and window.get("floor_time") and window["from_time"] == window["floor_time"] else ""),
         f"mean vx = {steady['vx']}   gap = {steady['gap']}",
         f"top wall pressure    = {steady['top_wall_pressure']}   (imposed {scene.wall_pressure:.4g})",
         f"bottom wall pressure = {steady['bottom_wall_pressure']}",
