@@ -58,6 +58,9 @@ def test_similar_is_an_equivalence_with_a_margin():
     assert judge(0.08, 0.02, 0.0, "≈", margin=0.1) == "unresolved"
     # An exact-equality test calls a tiny, well-measured difference a disagreement; the equivalence does not.
     assert judge(0.0656, 0.02, 0.0) == "disagree" and judge(0.0656, 0.01, 0.0, "≈", margin=0.1) == "agree"
+    # An error bar as wide as the paper's value agrees with anything: unresolved, not agree.
+    assert judge(0.0, 8.9, 1.0) == "unresolved" and judge(0.7, 0.49, 1.0) == "agree"
+    assert judge(0.7, 0.5, 1.0) == "unresolved" and judge(3.0, 0.9, 1.0) == "disagree"
     with pytest.raises(InputError, match="margin"):
         judge(0.0, 0.1, 0.0, "≈")
 

@@ -33,7 +33,9 @@ def judge(value: float, error: float, paper: float, relation: str = "=", *, marg
           dof: int | None = None, sigmas: float = SIGMAS) -> str:
     """'agree', 'disagree' or 'unresolved' at ``sigmas`` error bars: the one verdict rule.
 
-    ``"="``: agree when |value − paper| ≤ sigmas·error, else disagree. ``">"``: agree when
+    ``"="``: agree when |value − paper| ≤ sigmas·error, else disagree; unresolved when the
+    interval is as wide as a nonzero paper value itself (sigmas·error ≥ |paper|, e.g. k = 0.0 ±
+    8.9 against 1): such a bar cannot tell the paper's value from zero. ``">"``: agree when
     value − sigmas·error > paper, disagree when value + sigmas·error < paper. ``"≈"`` (an
     equivalence): agree when the whole interval value ± sigmas·error lies within paper ± margin,
     disagree when it lies wholly outside, unresolved when it straddles the margin. Nothing is
@@ -50,7 +52,9 @@ def judge(value: float, error: float, paper: float, relation: str = "=", *, marg
         return "unresolved"
     low, high = value - sigmas * error, value + sigmas * error
     if relation == "=":
-        return "agree" if abs(value - paper) <= sigmas * error else "disagree"
+        if abs(value - paper) > sigmas * error:
+            return "disagree"
+        return "unresolved" if paper != 0 and sigmas * error >= abs(paper) else "agree"
     if relation == ">":
         return "agree" if low > paper else "disagree" if high < paper else "unresolved"
     if paper - margin <= low and high <= paper + margin:
@@ -166,7 +170,8 @@ def summary(claims: list[Claim]) -> str:
 
 def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
     return ["", "## Verdicts", "", summary(claims), "",
-            "Each claim against ours at 2σ of our error bar. '=': agree when within 2σ. '>': ours must "
+            "Each claim against ours at 2σ of our error bar. '=': agree when within 2σ, if 2σ is narrower "
+            "than the paper's value itself (a wider bar cannot tell it from zero). '>': ours must "
             "exceed the paper's value by 2σ. '≈' (an equivalence with the margin stated): agree when ours "
             "± 2σ lies within the margin, disagree when wholly outside it. 'unresolved': neither, no "
             "error bar, fewer than 3 runs for an error bar over runs, or a fit with no degrees of "
