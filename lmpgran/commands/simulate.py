@@ -292,7 +292,7 @@ def _demo(args) -> int:
     rate, _ = measured_rate(args.out)
     wall = sum(run_cost(sc, ranks=ranks, rate=rate)["wall_seconds"] for sc in todo)
     print(f"estimate: about {duration(wall)} of simulation for the {len(todo)} run(s) not done yet, on "
-          f"{ranks} rank(s), plus the packing and start-up (151 s in all, measured on 2 cores)\n")
+          f"{ranks} rank(s), plus the packing and start-up (179 s in all, measured on 2 cores)\n")
     started = time.perf_counter()
     rows = []
     for inertial, strain in DEMO_SWEEP:
