@@ -425,7 +425,7 @@ def wall_summary(scene, steady: dict[str, Estimate], record: dict) -> str:
     lines = [
         f"steady from t = {window['from_time']:.4g} to {window['to_time']:.4g}"
         + ("" if window["detected"] else "   (NOT detected: last third used)")
-        + (f"   (never before the floor t = {window['floor_time']:.3g}, 0.1 H²)"
+        + (f"   (never before the floor t = {window['floor_time']:.3g}, {STEADY_FLOOR_PER_H2:g} H²)"
            if window["detected"] and window.get("floor_time") and window["from_time"] == window["floor_time"] else ""),
         f"mean vx = {steady['vx']}   gap = {steady['gap']}",
         f"top wall pressure    = {steady['top_wall_pressure']}   (imposed {scene.wall_pressure:.4g})",

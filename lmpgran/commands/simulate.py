@@ -15,7 +15,7 @@ from pathlib import Path
 from ..checks import integer_text, positive_text
 from ..simulate.decks import render_deck
 from ..simulate.kinds import scene_kind
-from ..simulate.engine import CHECKPOINT_SECONDS, extend, resume, run
+from ..simulate.engine import CHECKPOINT_SECONDS, extend, latest_checkpoint, resume, run
 from ..identity import scene_key
 from .. import fmt
 from ..errors import InputError, LmpgranWarning
@@ -233,8 +233,8 @@ def _resume(args) -> int:
     rundir = RunDir(args.workdir)
     if not rundir.holds_run():  # a finished one is only read back
         scene = rundir.scene()
-        announce(scene, rundir.path, ranks=ranks, yes=True,
-                 steps=max(scene.steps - (rundir.checkpoint_step() or 0), 0))
+        found = latest_checkpoint(rundir, scene=scene)  # the one the resume continues from
+        announce(scene, rundir.path, ranks=ranks, yes=True, steps=max(scene.steps - (found[1] if found else 0), 0))
     result = resume(args.workdir, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print_summary(result)
     return 0

@@ -355,14 +355,6 @@ class RunDir:
         """The checkpoint files that exist (none of them checked)."""
         return [self.path / name for name in CHECKPOINTS if (self.path / name).exists()]
 
-    def checkpoint_step(self) -> int | None:
-        """The latest step a checkpoint's record names (what a resume continues from, if that
-        checkpoint proves whole), or None without one. Read from the records only: an estimate's
-        input, not a check."""
-        steps = [(read_json(self.checkpoint_record(c)) or {}).get("step") for c in self.checkpoints()]
-        steps = [int(s) for s in steps if isinstance(s, (int, float)) and not isinstance(s, bool)]
-        return max(steps, default=None)
-
     def lammps_logs(self) -> list[Path]:
         """The LAMMPS logs of the run and its resumes, oldest first."""
         return sorted(self.path.glob("log*.lammps"), key=lambda p: p.stat().st_mtime)
