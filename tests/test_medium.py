@@ -40,7 +40,7 @@ def test_medium_plane_shear_sweep_spans_the_paper_range(medium):
 
 
 def test_medium_cluster_runs_are_large_at_low_I(medium):
-    clusters = sorted(_cases(medium, MEDIUM.cluster_case), key=lambda j: j.scene.inertial_number_value)
+    clusters = sorted(_cases(medium, MEDIUM.cluster_cases[0]), key=lambda j: j.scene.inertial_number_value)
     assert len({j.scene.inertial_number_value for j in clusters}) >= 4
     assert clusters[0].scene.grains >= 4000
     assert all(j.scene.dump_every for j in clusters)

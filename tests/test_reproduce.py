@@ -37,6 +37,30 @@ def test_report_holds_every_figure_and_the_numbers_table(tmp_path):
     assert numbers(again.read_text()) == numbers(text)
 
 
+POOLED = Plan("tiny-pooled", (str(Path(__file__).parent / "data" / "tiny_reproduce.toml"),
+                              str(Path(__file__).parent / "data" / "tiny_pooled.toml")),
+              profile_grains=300, profile_strain=0.6, accuracy="quick", cluster_cases=("ps", "big"),
+              calibration_rows=("psg",))
+
+
+def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow(tmp_path):
+    """Two studies in one report (as --paper-size pools medium.toml and paper_size.toml): the
+    runs at one I and two sizes meet in the finite-size table and in one P(ℓ) figure; the wall run
+    with snapshots gets its ⟨ℓ⟩_w(y); the held-out row is predicted."""
+    report = reproduce(tmp_path / "out", plan=POOLED, workers=2, accuracy=False, progress=False)
+    text = report.read_text()
+    finite = text.split("## Finite size: the same I at several sizes")[1].split("\n## ")[0]
+    assert finite.count("200 → 400") == 4  # ⟨ℓ⟩_w and μ at I = 0.1 and 0.05
+    assert (report.parent / "figures" / "fig4a_sizes_I0.1.png").stat().st_size > 10_000
+    assert "## The cluster length inside the wall flows" in text
+    assert "## Calibrate once, predict the rest" in text
+    inside = text.split("## The cluster length inside the wall flows")[1].split("\n## ")[0]
+    if "psg-dump" in inside:  # it flows: its ℓ(y) is measured, fitted and drawn
+        assert (report.parent / "figures" / "ell_y_psg-dump.png").stat().st_size > 10_000
+    else:
+        assert "psg-dump: does not flow" in text
+
+
 def test_each_scene_lists_only_what_it_needs():
     needs = scene_needs()
     shear = needs[needs["scene"] == "plane shear"]["command"].str.cat(sep=" ")

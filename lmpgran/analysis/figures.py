@@ -130,14 +130,19 @@ def length_vs_inertial_number(inertial_numbers, series, path=None, diameter=1.0,
     """⟨ℓ⟩ against I on log-log axes, with error bars and fits ⟨ℓ⟩ = k·d/I^α (Fig. 4b inset).
 
     ``series``: {label: (mean lengths, LengthScaling or None)}; ``errors``: {label: their
-    error bars} (optional). A fit without an error bar is labelled "not determined".
+    error bars} (optional). ``inertial_numbers`` is one array for every series, or {label: I}
+    when the series were run at different I (e.g. one series per box size). A fit without an
+    error bar is labelled "not determined".
     """
-    I = np.asarray(inertial_numbers, dtype=float)
-    line = np.geomspace(I.min(), I.max(), 50)
+    I_of = ({label: np.asarray(v, dtype=float) for label, v in inertial_numbers.items()}
+            if isinstance(inertial_numbers, dict) else dict.fromkeys(series, np.asarray(inertial_numbers, float)))
+    every = np.concatenate(list(I_of.values()))
+    line = np.geomspace(every.min(), every.max(), 50)
     errors = errors or {}
     fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
     for k, (label, (means, fit)) in enumerate(series.items()):
-        ax.errorbar(I, means, yerr=errors.get(label), fmt="os"[k % 2], color=f"C{k}", capsize=2, label=label)
+        ax.errorbar(I_of[label], means, yerr=errors.get(label), fmt="osD^"[k % 4], color=f"C{k}", capsize=2,
+                    label=label)
         if fit is not None:
             ax.loglog(line, fit.k * diameter / line**fit.alpha, "--", color=f"C{k}",
                       label=f"α = {fmt.estimate(fit.alpha, fit.alpha_err)}")

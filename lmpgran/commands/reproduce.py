@@ -16,6 +16,10 @@ def register(subparsers) -> None:
     size.add_argument("--medium", action="store_true",
                       help="workflows/medium.toml: the paper's numbers settled in about 90 min on 2 cores "
                            "(prints its estimate first; rerun to resume)")
+    size.add_argument("--paper-size", action="store_true",
+                      help="workflows/paper_size.toml pooled with medium.toml: alpha from 10 000-grain boxes "
+                           "and the four tallest Table 1 rows at full height (several hours on 2 cores; give "
+                           "the medium's --out to reuse its runs; prints its estimate first; rerun to resume)")
     size.add_argument("--full", action="store_true",
                       help="the paper's sizes, from studies already run (e.g. through `lmpgran study submit`)")
     size.add_argument("--study", type=Path, metavar="FILE",
@@ -51,7 +55,7 @@ def _count(flag: str, text: str) -> int:
 
 
 def _reproduce(args) -> int:
-    from ..report import FULL, MEDIUM, PLANS, QUICK, check_clean, describe_estimate, plan_estimate, plan_studies, reproduce
+    from ..report import FULL, MEDIUM, PAPER_SIZE, PLANS, QUICK, check_clean, describe_estimate, plan_estimate, plan_studies, reproduce
 
     workers = _count("workers", args.workers)
     if args.study is not None:
@@ -66,7 +70,7 @@ def _reproduce(args) -> int:
                            allow_dirty=args.allow_dirty)
         print(f"wrote {report}")
         return 0
-    plan = FULL if args.full else MEDIUM if args.medium else QUICK
+    plan = FULL if args.full else MEDIUM if args.medium else PAPER_SIZE if args.paper_size else QUICK
     check_clean(args.out, args.allow_dirty)  # before the runs, not after them
     studies = plan_studies(plan, args.out)
     print(f"lmpgran reproduce --{plan.name}: {describe_estimate(plan_estimate(plan, studies, workers))}",

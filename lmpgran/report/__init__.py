@@ -8,10 +8,10 @@ and ``accuracy`` (the speed-against-error study).
 from __future__ import annotations
 
 from .build import check_clean, reproduce
-from .plans import FULL, MEDIUM, PAPER, PLANS, QUICK, Plan, case_of, describe_estimate, plan_estimate, \
+from .plans import FULL, MEDIUM, PAPER, PAPER_SIZE, PLANS, QUICK, Plan, case_of, describe_estimate, plan_estimate, \
     plan_studies, workflow
 from .verdicts import CAUSE_TO_MEASURE, Claim, judge, ranking_claims, verdicts
 
-__all__ = ["CAUSE_TO_MEASURE", "FULL", "MEDIUM", "PAPER", "PLANS", "QUICK", "Claim", "Plan", "case_of",
+__all__ = ["CAUSE_TO_MEASURE", "FULL", "MEDIUM", "PAPER", "PAPER_SIZE", "PLANS", "QUICK", "Claim", "Plan", "case_of",
            "check_clean", "describe_estimate", "judge", "plan_estimate", "plan_studies", "ranking_claims",
            "reproduce", "verdicts", "workflow"]

@@ -29,7 +29,8 @@ from .plans import PAPER, PAPER_I_RANGE, QUICK, Plan, case_of, plan_studies, pro
 from .shear import (section_alpha, section_cluster_sizes, section_contacts, section_fig1, section_fig2,
                     section_fig4, section_finite_size, section_rheology)
 from .verdicts import Claim, ranking_claims, read_causes, section_verdicts
-from .walls import (flowing_runs, measure_length_scales, one_per_row, section_calibration, section_walls,
+from .walls import (cluster_length_claims, flowing_runs, measure_cluster_lengths, measure_length_scales, one_per_row,
+                    section_calibration, section_cluster_lengths, section_prediction, section_walls,
                     section_xi_over_ell, xi_ell_claim)
 
 #: The lmpgran checkout: a report written into its docs/ must come from a clean tree.
@@ -130,7 +131,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
             raise InputError(f"study: no finished {plan.profile_case!r} job for Fig. 1")
     plane = [j for j in jobs_done if j.scene.kind == "plane-shear"]
     rheology_dirs = [j.directory for j in plane if case_of(j) == plan.rheology_case]
-    shear_dirs = [j.directory for j in plane if case_of(j) == plan.cluster_case]
+    shear_dirs = [j.directory for j in plane if case_of(j) in plan.cluster_cases]
     wall_jobs = [j for j in jobs_done if j.scene.kind != "plane-shear"]
 
     body = section_fig1(fig1, figures)
@@ -138,27 +139,39 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     rheology = sweep if rheology_dirs == shear_dirs else plane_shear_clusters(rheology_dirs)
     fit = fit_local(rheology["I"].to_numpy(), rheology["mu"].to_numpy(), rheology["mu_err"].to_numpy())
     body += section_fig2(sweep, figures)
-    if rheology is not sweep:
-        body += section_finite_size(rheology, sweep)
+    # Every plane-shear run once (the rheology and cluster cases may share runs).
+    everything = (sweep if rheology is sweep else
+                  pd.concat([rheology, sweep], ignore_index=True).drop_duplicates(subset="dir", ignore_index=True))
+    body += section_finite_size(everything)
     rheology_lines, fitted = section_rheology(rheology)
     fitted_law = fitted.law if fitted is not None else None
     body += rheology_lines + section_contacts(rheology_dirs, figures)
     size_fits = [size_fit_or_none(lengths) for lengths in sweep["lengths"]]
-    analysis_figures.cluster_pdf([(f"I = {r['I']:.3g}", r["lengths"], f) for (_, r), f in zip(sweep.iterrows(), size_fits)],
-                                 figures / "fig4a_cluster_pdf.png")
+    sizes = sorted(set(sweep["grains"]))
+    named = [(f"I = {r['I']:.3g}" + (f", {r['grains']} grains" if len(sizes) > 1 else ""), r["lengths"], f)
+             for (_, r), f in zip(sweep.iterrows(), size_fits)]
+    analysis_figures.cluster_pdf([n for n, (_, r) in zip(named, sweep.iterrows()) if r["grains"] == sizes[-1]]
+                                 if len(sizes) > 1 else named, figures / "fig4a_cluster_pdf.png")
     scaling = {per: fit_length_scaling(sweep["I"], sweep[f"ell_{per}"], errors=sweep[f"ell_{per}_err"])
                for per in ("grain", "cluster")}
-    analysis_figures.length_vs_inertial_number(
-        sweep["I"], {"⟨ℓ⟩ weighted by grains": (sweep["ell_grain"], scaling["grain"]),
-                     "⟨ℓ⟩ over clusters": (sweep["ell_cluster"], scaling["cluster"])},
-        figures / "fig4b_mean_length.png",
-        errors={"⟨ℓ⟩ weighted by grains": sweep["ell_grain_err"], "⟨ℓ⟩ over clusters": sweep["ell_cluster_err"]})
+    if len(sizes) > 1:  # one series per box size, each with its own fit
+        per_size = {f"⟨ℓ⟩_w, {n} grains": sweep[sweep["grains"] == n] for n in sizes}
+        analysis_figures.length_vs_inertial_number(
+            {label: runs["I"] for label, runs in per_size.items()},
+            {label: (runs["ell_grain"], fit_length_scaling(runs["I"], runs["ell_grain"], errors=runs["ell_grain_err"])
+                     if len(runs) >= 2 else None) for label, runs in per_size.items()},
+            figures / "fig4b_mean_length.png", errors={label: runs["ell_grain_err"] for label, runs in per_size.items()})
+    else:
+        analysis_figures.length_vs_inertial_number(
+            sweep["I"], {"⟨ℓ⟩ weighted by grains": (sweep["ell_grain"], scaling["grain"]),
+                         "⟨ℓ⟩ over clusters": (sweep["ell_cluster"], scaling["cluster"])},
+            figures / "fig4b_mean_length.png",
+            errors={"⟨ℓ⟩ weighted by grains": sweep["ell_grain_err"], "⟨ℓ⟩ over clusters": sweep["ell_cluster_err"]})
     # The caption's law is fitted on the runs of the table it sits under (not the rheology sweep).
     sweep_fit = fit if rheology is sweep else fit_local(*(sweep[c].to_numpy() for c in ("I", "mu", "mu_err")))
     body += section_fig4(sweep, scaling, sweep_fit)
-    everything = sweep if rheology is sweep else pd.concat([rheology, sweep], ignore_index=True)
     alpha = alpha_from_points(finite_size_points(everything))
-    body += section_alpha(alpha) + section_cluster_sizes(sweep, size_fits)
+    body += section_alpha(alpha) + section_cluster_sizes(sweep, size_fits, figures)
 
     # Figs. 6-8 and the length scales: flowing runs, one per Table 1 row for the ⟨ξ⟩/⟨ℓ⟩ claim.
     comparisons, no_profile = wall_comparisons([(j.label, j.directory) for j in wall_jobs], fitted_law)
@@ -170,10 +183,13 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     body += section_walls(comparisons, left_out, scales, figures)
     body += section_calibration(comparisons, fitted)
     body += section_xi_over_ell(scales, heights, {**left_out, **not_pooled})
+    inside = measure_cluster_lengths(flowing, {j.label: j.directory for j in wall_jobs})
+    body += section_cluster_lengths(inside, alpha.fit or scaling["grain"], figures)
+    body += section_prediction(rheology, per_row, plan.calibration_rows, fitted.form if fitted else "line")
 
     claims = (rheology_claims(rheology) + alpha_claims(alpha, cutoff_scaling(sweep, size_fits))
               + [xi_ell_claim({label: scales[label] for label, _ in per_row}, {**left_out, **not_pooled})]
-              + ranking_claims(flowing))
+              + ranking_claims(flowing) + cluster_length_claims(inside))
     tail = section_scene_needs()
     if accuracy:
         tail += section_accuracy(out / "accuracy", plan.accuracy, figures)

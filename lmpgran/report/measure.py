@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from ..analysis.cluster_strips import REFERENCES, ClusterLengthProfile
 from ..analysis.clusters import JammedClusters, LengthScaling, fit_length_scaling, local_slopes
 from ..analysis.contacts import ContactNetwork
 from ..analysis.profiles import read_profiles
@@ -17,7 +18,7 @@ from ..continuum import LocalRheology, compare
 from ..continuum.compare import measured
 from ..continuum.models import cluster, mean_xi
 from ..rundir import RunDir
-from ..rundir.dumps import load
+from ..rundir.dumps import load, steady_from_time
 from ..simulate.results import steady_frames
 from .plans import PAPER
 from .verdicts import judge
@@ -28,6 +29,9 @@ SAME_I = 0.05
 LENGTH_DRAWS = 40
 #: A wall run flows when at least this fraction of its flowing strips has I resolved at 2σ.
 FLOWING_FRACTION = 0.5
+#: Width in d of the strips of the cluster length inside a wall flow: clusters are several d
+#: across, and each strip must hold enough jammed grains per snapshot.
+CLUSTER_STRIP_WIDTH = 2.0
 
 
 def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
@@ -54,6 +58,18 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
 
 # ---- α: the finite-size rule ------------------------------------------------------------------
 
+def state_points(runs: pd.DataFrame) -> list[list[pd.Series]]:
+    """The runs grouped by state point (I within SAME_I of the group's first), each group's runs
+    by size, smallest first."""
+    groups = []
+    for _, run in runs.sort_values("I").iterrows():
+        if groups and abs(run["I"] / groups[-1][0]["I"] - 1) <= SAME_I:
+            groups[-1].append(run)
+        else:
+            groups.append([run])
+    return [sorted(group, key=lambda r: r["grains"]) for group in groups]
+
+
 def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
     """⟨ℓ⟩_w per inertial number at the largest size run, and whether it may enter α.
 
@@ -62,15 +78,8 @@ def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
     it is a lower bound of the unbounded system's ⟨ℓ⟩_w; a point run at one size only is not
     checked, and not used.
     """
-    runs = runs.sort_values("I").reset_index(drop=True)
-    groups, rows = [], []
-    for _, run in runs.iterrows():  # state points within SAME_I of each other
-        if groups and abs(run["I"] / groups[-1][0]["I"] - 1) <= SAME_I:
-            groups[-1].append(run)
-        else:
-            groups.append([run])
-    for group in groups:
-        by_size = sorted(group, key=lambda r: r["grains"])
+    rows = []
+    for by_size in state_points(runs):
         large = by_size[-1]
         row = {"I": large["I"], "grains": int(large["grains"]), "ell": large["ell_grain"],
                "ell_err": large["ell_grain_err"]}
@@ -108,9 +117,11 @@ def alpha_from_points(points: pd.DataFrame) -> AlphaFit:
 
 def cutoff_scaling(sweep: pd.DataFrame, size_fits: list) -> LengthScaling | None:
     """α from the cutoffs ℓc ∝ I^−α of the runs whose cutoff is resolved (error bar below ℓc),
-    weighted by their error bars; None with fewer than two such runs (two give dof = 0)."""
+    weighted by their error bars, at the largest size run at each I; None with fewer than two
+    such runs (two give dof = 0)."""
+    largest = {str(group[-1]["dir"]) for group in state_points(sweep)}
     cutoffs = [(row["I"], f.cutoff, f.cutoff_err) for (_, row), f in zip(sweep.iterrows(), size_fits)
-               if f and f.cutoff_err < f.cutoff]
+               if f and f.cutoff_err < f.cutoff and str(row["dir"]) in largest]
     if len(cutoffs) < 2:
         return None
     I, ell, err = map(np.array, zip(*cutoffs))
@@ -222,3 +233,28 @@ def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
         rows.append(row)
     return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
 
+
+
+def wall_cluster_lengths(directory: Path, profile: pd.DataFrame) -> dict[str, pd.DataFrame] | None:
+    """⟨ℓ⟩_w(y) of a wall run's steady snapshots (:class:`~lmpgran.analysis.ClusterLengthProfile`
+    on the flowing grains, type 1), with the jamming threshold from the whole layer's mean
+    relative speed ("global", the paper's) and from each strip's ("strip"); y moved into the
+    strip profile's frame (from the bottom wall's centre line). None without a dump."""
+    run_dir = RunDir(directory)
+    if not run_dir.dump.exists():
+        return None
+    universe = load(run_dir.dump)
+    start = steady_from_time(run_dir.record()) or 0.0
+    times = universe.trajectory.steps * universe.trajectory.timestep
+    frames = np.flatnonzero(times >= start)
+    if frames.size == 0:
+        return None
+    grains = universe.select_atoms("type 1")
+    offset = float((profile["y_box"] - profile["y"]).iloc[0])
+    out = {}
+    for reference in REFERENCES:
+        found = ClusterLengthProfile(grains, width=CLUSTER_STRIP_WIDTH, reference=reference,
+                                     shear_rate=0.0).run(frames=frames).results.profile
+        out[reference] = found.assign(y=found["y"] - offset)
+    out["global"].attrs["snapshots"] = int(frames.size)
+    return out

@@ -2,8 +2,9 @@
 
 The runs come from the declarative studies in ``workflows/``: ``quick.toml`` (plus one
 plane-shear run at I = 0.01 with in-situ stress strips for Fig. 1), ``medium.toml`` (sized to
-about 90 minutes on 2 cores) and ``full.toml`` (on a cluster, through ``lmpgran study submit``),
-whose Fig. 1 run is a case of the study.
+about 90 minutes on 2 cores), ``paper_size.toml`` (the paper's sizes, pooled with the medium
+study: run into the medium's output directory, it reuses every medium run) and ``full.toml`` (on
+a cluster, through ``lmpgran study submit``), whose Fig. 1 run is a case of the study.
 """
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ PAPER = {"mu0": 0.26, "b": 1.1, "alpha": 0.5, "xi_over_ell": 1 / math.sqrt(24)}
 @dataclass(frozen=True)
 class Plan:
     """What a reproduction runs: its studies, which of their cases (job labels up to the first
-    comma) give mu(I), the cluster sizes and Fig. 1, and the Fig. 1 run when no case does."""
+    comma) give mu(I), the cluster sizes (one case or several, pooled over box sizes) and Fig. 1,
+    and the Fig. 1 run when no case does."""
 
     name: str
     studies: tuple[str, ...]
@@ -37,18 +39,22 @@ class Plan:
     profile_strain: float
     accuracy: str  # the accuracy preset (lmpgran.report.accuracy): "quick", "medium" or "full"
     rheology_case: str = "ps"
-    cluster_case: str = "ps"
+    cluster_cases: tuple[str, ...] = ("ps",)
     profile_case: str | None = None  # None: the separate Fig. 1 run of profile_run
+    #: The Table 1 rows A and k are calibrated on before the other full-height rows are predicted.
+    calibration_rows: tuple[str, ...] = ("psg-30-a", "pf-40-a")
     #: Atom-steps/s per core of the printed estimate (lmpgran.study.cost).
     rate: float = ATOM_STEPS_PER_CORE_SECOND
 
 
 QUICK = Plan("quick", ("quick.toml",), profile_grains=1000, profile_strain=3.0, accuracy="quick")
 MEDIUM = Plan("medium", ("medium.toml",), profile_grains=1000, profile_strain=3.0, accuracy="medium",
-              cluster_case="clusters", profile_case="fig1")
+              cluster_cases=("clusters",), profile_case="fig1")
+PAPER_SIZE = Plan("paper-size", ("medium.toml", "paper_size.toml"), profile_grains=1000, profile_strain=3.0,
+                  accuracy="medium", cluster_cases=("clusters", "alpha"), profile_case="fig1")
 FULL = Plan("full", ("full.toml",), profile_grains=10_000, profile_strain=50.0, accuracy="full",
             profile_case="fig1")
-PLANS = {plan.name: plan for plan in (QUICK, MEDIUM, FULL)}
+PLANS = {plan.name: plan for plan in (QUICK, MEDIUM, PAPER_SIZE, FULL)}
 
 
 def workflow(name: str) -> Path:

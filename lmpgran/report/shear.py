@@ -21,7 +21,7 @@ from ..rundir import RunDir
 from ..rundir.dumps import load
 from ..simulate.results import steady_frames, transient_strain
 from .markdown import table
-from .measure import AlphaFit, contact_network_against_I, cutoff_scaling
+from .measure import AlphaFit, contact_network_against_I, cutoff_scaling, state_points
 from .plans import PAPER_I_RANGE
 from .verdicts import judge, z_score
 
@@ -116,7 +116,8 @@ def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
             "the fit is and scaled by the share of clusters it covers.", "",
             "![Fig. 4b](figures/fig4b_mean_length.png)", "",
             "Fig. 4b: ⟨ℓ⟩ against I with error bars (snapshot-correlated, lmpgran.stats) and the fits over every "
-            "point of this table."]
+            "point of this table" + (" (⟨ℓ⟩_w only, one series and fit per box size, and Fig. 4a at the largest "
+                                     "size)." if sweep["grains"].nunique() > 1 else ".")]
 
 
 def section_alpha(alpha: AlphaFit) -> list[str]:
@@ -137,44 +138,63 @@ def section_alpha(alpha: AlphaFit) -> list[str]:
     return lines
 
 
-def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list) -> list[str]:
-    """Both mean cluster lengths and the cutoff ℓc of the size PDF per run; α of ℓc."""
+def section_cluster_sizes(sweep: pd.DataFrame, size_fits: list, figures: Path) -> list[str]:
+    """Both mean cluster lengths and the cutoff ℓc of the size PDF per run; α of ℓc; and, at each
+    I run at several sizes, the PDFs of every size in one figure (a box-made cutoff moves out
+    with the box)."""
     rows = []
     for (_, row), f in zip(sweep.iterrows(), size_fits):
-        rows.append({"I": row["I"], "⟨ℓ⟩_w (grain-weighted)": fmt.estimate(row["ell_grain"], row["ell_grain_err"]),
+        rows.append({"I": row["I"], "grains": row["grains"], "⟨ℓ⟩_w (grain-weighted)": fmt.estimate(row["ell_grain"], row["ell_grain_err"]),
                      "⟨ℓ⟩ per cluster": fmt.estimate(row["ell_cluster"], row["ell_cluster_err"]),
                      "β": fmt.estimate(f.beta, f.beta_err) if f else "-",
                      "ℓc": "-" if not f else fmt.estimate(f.cutoff, f.cutoff_err) if f.cutoff_err < f.cutoff
                      else "unresolved (no cutoff within the data)",
                      "clusters": f.clusters if f else 0})
     alpha_c = cutoff_scaling(sweep, size_fits)
+    fit_of = {str(row["dir"]): f for (_, row), f in zip(sweep.iterrows(), size_fits)}
+    by_size = []
+    for group in state_points(sweep):
+        if len(group) < 2:
+            continue
+        name = f"fig4a_sizes_I{group[-1]['I']:.2g}.png"
+        analysis_figures.cluster_pdf([(f"{r['grains']} grains", r["lengths"], fit_of[str(r["dir"])]) for r in group],
+                                     figures / name)
+        by_size += [f"![P(ℓ) at I = {group[-1]['I']:.3g} for each size](figures/{name})", ""]
+    if by_size:
+        by_size = ["", "P(ℓ) at each size, per I run at several sizes: where the cutoff ℓc is made by the box, "
+                       "it moves out as the box grows.", ""] + by_size
     return ["", "## Cluster-size statistics", "",
             "P(ℓ) ∝ ℓ^−β exp(−ℓ/ℓc) fitted by maximum likelihood on all clusters (n ≥ 3 grains); ⟨ℓ⟩ error "
             "bars from the snapshot series (lmpgran.stats, correlated in time).", "", table(pd.DataFrame(rows)), "",
             "α from ℓc ∝ I^−α (weighted by the ℓc error bars): "
             + (fit_text(alpha_c) if alpha_c is not None else
-               "not determined (fewer than two runs with a resolved cutoff)") + "."]
+               "not determined (fewer than two runs with a resolved cutoff)") + "."
+            + (" Only the largest size run at each I enters it." if len(set(sweep["grains"])) > 1 else "")] + by_size
 
 
-def section_finite_size(small: pd.DataFrame, large: pd.DataFrame) -> list[str]:
-    """⟨ℓ⟩_w and μ at the inertial numbers run at both sizes (the rheology sweep and the cluster runs)."""
+def section_finite_size(runs: pd.DataFrame) -> list[str]:
+    """⟨ℓ⟩_w and μ at every state point run at more than one size: each size's value, and each
+    size against the next smaller one (difference, z, verdict at 2σ)."""
     rows = []
-    for _, a in small.iterrows():
-        for _, b in large.iterrows():
-            if abs(a["I"] / b["I"] - 1) > 0.05:
+    for by_size in state_points(runs):
+        for smaller, larger in zip(by_size, by_size[1:]):
+            if smaller["grains"] == larger["grains"]:  # two seeds of one size: not a finite-size check
                 continue
             for name, column in (("⟨ℓ⟩_w", "ell_grain"), ("μ", "mu")):
-                diff, err = b[column] - a[column], math.hypot(a[f"{column}_err"], b[f"{column}_err"])
-                rows.append({"I": b["I"], "quantity": name,
-                             f"{a['grains']} grains": fmt.estimate(a[column], a[f"{column}_err"]),
-                             f"{b['grains']} grains": fmt.estimate(b[column], b[f"{column}_err"]),
+                diff = larger[column] - smaller[column]
+                err = math.hypot(smaller[f"{column}_err"], larger[f"{column}_err"])
+                rows.append({"I": fmt.number(larger["I"], 3), "quantity": name,
+                             "grains": f"{int(smaller['grains'])} → {int(larger['grains'])}",
+                             "smaller box": fmt.estimate(smaller[column], smaller[f"{column}_err"]),
+                             "larger box": fmt.estimate(larger[column], larger[f"{column}_err"]),
                              "difference": fmt.estimate(diff, err), "z": round(z_score(diff, err, 0.0), 2),
                              "verdict": judge(diff, err, 0.0)})
     if not rows:
         return []
-    return ["", "## Finite size: the same I at two sizes", "",
-            "The rheology sweep against the cluster runs, where both ran the same I: 'agree' means the "
-            "difference is within 2σ of zero.", "", table(pd.DataFrame(rows))]
+    return ["", "## Finite size: the same I at several sizes", "",
+            "Each size against the next smaller one run at the same I: 'agree' means the difference is "
+            "within 2σ of zero; a ⟨ℓ⟩_w that grows with the box is box-limited at the smaller size.", "",
+            table(pd.DataFrame(rows))]
 
 
 def section_rheology(sweep: pd.DataFrame):

@@ -6,16 +6,20 @@ import math
 import re
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
 from .. import fmt
-from ..continuum import LocalRheology, fit_nonlocal
+from ..continuum import LocalRheology, calibrate, fit_nonlocal, predict
 from ..continuum.calibrate import law_share_of_error
 from ..continuum import figures as model_figures
 from ..continuum.compare import REGIONS, SCORE_STRAIN
+from ..continuum.lengths import cluster_length, fit_cluster_length
+from ..errors import InputError
 from ..stats import mean_over_runs
 from .markdown import table
-from .measure import flows, length_scales
+from .measure import CLUSTER_STRIP_WIDTH, flows, length_scales, wall_cluster_lengths
 from .plans import PAPER
 from .verdicts import Claim, judge
 
@@ -171,3 +175,159 @@ def section_xi_over_ell(scales: dict, heights: dict[str, float], left_out: dict[
     if left_out:
         lines += ["", "Left out of the claim: " + "; ".join(f"{k}: {v}" for k, v in left_out.items()) + "."]
     return lines
+
+
+def _k_text(fit) -> str:
+    if fit.lower_bound:
+        return f"≥ {fmt.number(fit.k, 2)} (every strip capped)"
+    return fmt.estimate(fit.k, fit.k_err)
+
+
+def _plane_shear_ratio(strips: pd.DataFrame, scaling) -> tuple[float, float]:
+    """Weighted mean of measured ⟨ℓ⟩_w over the plane-shear ⟨ℓ⟩_w = k d/I^α at the strip's I,
+    capped as the model caps it, over every strip; with its error."""
+    predicted = np.minimum(scaling.k / strips["I"].to_numpy() ** scaling.alpha, strips["cap"].to_numpy())
+    ratio = strips["ell"].to_numpy() / predicted
+    weights = (predicted / strips["ell_err"].to_numpy()) ** 2
+    return float(np.sum(weights * ratio) / weights.sum()), float(np.sqrt(1 / weights.sum()))
+
+
+def _length_figure(label, lengths: dict, fit, scaling, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(5.5, 4.5), constrained_layout=True)
+    for (reference, found), marker in zip(lengths.items(), "os"):
+        ax.errorbar(found["ell_w"], found["y"], xerr=found["ell_w_err"], fmt=marker, ms=3, capsize=1.5,
+                    label=f"measured ⟨ℓ⟩_w ({reference} mean speed)")
+    strips = fit.strips
+    ax.plot(strips["cap"], strips["y"], ":", color="0.4", label="cap: distance to wall or μ = 0")
+    if not fit.lower_bound:
+        ax.plot(strips["model"], strips["y"], "-", color="C3", label=f"min(k d/√I, cap), k = {fit.k:.2f}")
+    ax.plot(cluster_length(strips["y"], np.ones(len(strips)), strips["I"], k=1.0, walls=()).clip(max=strips["cap"]),
+            strips["y"], "--", color="C2", label="the paper's k = 1")
+    if scaling is not None:
+        ax.plot(np.minimum(scaling.k / strips["I"] ** scaling.alpha, strips["cap"]), strips["y"], "-.", color="C4",
+                label=f"plane shear ⟨ℓ⟩_w = {scaling.k:.2f} d/I^{scaling.alpha:.2f}, capped")
+    ax.set_xscale("log")
+    ax.set_xlabel("cluster length / d")
+    ax.set_ylabel("y / d")
+    ax.set_title(label, loc="left")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def measure_cluster_lengths(comparisons, directories: dict[str, Path]) -> dict:
+    """Per flowing wall run with snapshots: the measured ⟨ℓ⟩_w(y) per reference and the fit of k
+    on each (:func:`lmpgran.continuum.lengths.fit_cluster_length`), or why it was not fitted."""
+    out = {}
+    for label, comparison in comparisons:
+        profile = comparison.profile.drop(columns=["scored", "region"])
+        lengths = wall_cluster_lengths(directories[label], comparison.profile)
+        if lengths is None:
+            continue
+        fits = {}
+        for reference, found in lengths.items():
+            try:
+                fits[reference] = fit_cluster_length(found, profile)
+            except InputError as exc:
+                fits[reference] = str(exc)
+        out[label] = (lengths, fits)
+    return out
+
+
+def section_cluster_lengths(measured: dict, scaling, figures: Path) -> list[str]:
+    """Measured ⟨ℓ⟩_w(y) inside the wall flows against the model's ℓ(y) = min(k d/√I, cap): k
+    fitted per run, whether the cap holds, and the plane-shear sizes at the local I."""
+    lines = ["", "## The cluster length inside the wall flows", "",
+             "The cluster model takes the nonlocal length of a wall flow to be the plane-shear cluster size at the "
+             "local I, capped at the distance to the nearest wall or zero of μ, ℓ(y) = min(k d/√I(y), cap(y)); the "
+             "paper never measures it there. Here the jammed clusters of each steady snapshot are found as in plane "
+             "shear and each grain of a cluster carries its length ℓ = d√n into the strip of its centre "
+             f"(strips of {CLUSTER_STRIP_WIDTH:g}d; a cluster crossing a strip edge counts in each strip it has grains "
+             "in). A triplet jams when its |Δv|max is below the mean relative speed of neighbour pairs, taken over "
+             "the whole layer (the paper's choice, 'global') or over the triplet's strip ('strip', the local "
+             "mean); both are shown. k is fitted on the measured ⟨ℓ⟩_w(y) over the strips whose I is resolved at "
+             "2σ (only the strips where the model is not capped depend on k; error inflated by √(χ²/dof) and by "
+             "the residuals' inefficiency g along y); 'measured/cap' is the weighted mean over the capped strips "
+             "(the cap holds when it is not above 1); 'measured/plane shear' divides by the plane-shear fit "
+             "⟨ℓ⟩_w = k d/I^α of this report's cluster runs at the strip's I, capped."]
+    if not measured:
+        return lines + ["", "No flowing wall run here wrote snapshots (dump_time), so ℓ(y) is not measured."]
+    rows = []
+    for label, (lengths, fits) in measured.items():
+        good = fits.get("global")
+        if not isinstance(good, str):
+            _length_figure(label, lengths, good, scaling, figures / f"ell_y_{label}.png")
+        for reference, fit in fits.items():
+            if isinstance(fit, str):
+                rows.append({"run": label, "reference": reference, "k": f"not fitted: {fit}"})
+                continue
+            ratio = _plane_shear_ratio(fit.strips, scaling) if scaling is not None else (math.nan, math.nan)
+            rows.append({"run": label, "reference": reference, "snapshots": lengths["global"].attrs.get("snapshots"),
+                         "k": _k_text(fit), "χ²/dof": fmt.number(fit.chi2_dof, 2),
+                         "strips free/capped": f"{fit.n_free}/{fit.n_capped}",
+                         "measured/cap": fmt.estimate(fit.cap_ratio, fit.cap_ratio_err) if fit.n_capped else "-",
+                         "capped strips above the cap at 2σ": fit.cap_exceeded if fit.n_capped else "-",
+                         "measured/plane shear": fmt.estimate(*ratio)})
+    lines += ["", table(pd.DataFrame(rows))]
+    lines += [f"![ℓ(y) {label}](figures/ell_y_{label}.png)" for label, (_, fits) in measured.items()
+              if not isinstance(fits.get("global"), str)]
+    return lines
+
+
+def cluster_length_claims(measured: dict) -> list[Claim]:
+    """k of ℓ = k d/√I measured inside the wall flows (mean over runs, global threshold) against
+    the paper's k = 1, and the cap (measured/cap over the capped strips) against 1."""
+    fits = {label: f["global"] for label, (_, f) in measured.items() if not isinstance(f.get("global"), str)}
+    if not fits:
+        return []
+    resolved = {label: f for label, f in fits.items() if not f.lower_bound}
+    bounds = {label: f"k ≥ {f.k:.2g}: every strip capped" for label, f in fits.items() if f.lower_bound}
+    capped = {label: f for label, f in fits.items() if f.n_capped}
+    k = _over_runs([(f.k, f.k_err) for f in resolved.values()])
+    cap = _over_runs([(f.cap_ratio, f.cap_ratio_err) for f in capped.values()])
+    return [Claim("k of ℓ = k d/√I, measured inside the wall flows", *k, 1.0,
+                  note=(f"{len(resolved)} flowing wall run(s) with snapshots, one k each: {', '.join(resolved)}"
+                        if resolved else "no run with a strip the model leaves uncapped"),
+                  left_out="; ".join(f"{a}: {b}" for a, b in bounds.items())),
+            Claim("the cap: ⟨ℓ⟩_w / cap in the capped strips", *cap, 1.0,
+                  note=f"{len(capped)} run(s): {', '.join(capped)}" if capped else "no capped strip")]
+
+
+def _over_runs(values: list[tuple[float, float]]) -> tuple[float, float]:
+    """One number from independent runs: their mean and standard error (lmpgran.stats), or a
+    single run's own value and error bar; nan without runs."""
+    if len(values) == 1:
+        return values[0]
+    found = mean_over_runs([v for v, _ in values])
+    return found.mean, found.error
+
+
+def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: tuple[str, ...], form: str) -> list[str]:
+    """Calibrate once, predict the rest: μ(I) on the plane-shear runs, A and k on
+    ``calibration_rows``, then every other full-height row's I(y) with no refit
+    (:func:`lmpgran.continuum.calibrate`, :func:`~lmpgran.continuum.predict`)."""
+    lines = ["", "## Calibrate once, predict the rest", ""]
+    profiles = {label: c.profile.drop(columns=["scored", "region"]) for label, c in per_row
+                if row_of(label) == label}  # full-height rows only
+    missing = [row for row in calibration_rows if row not in profiles]
+    held_out = {label: p for label, p in profiles.items() if label not in calibration_rows}
+    if missing or not held_out:
+        why = (f"calibration row(s) {', '.join(missing)} not run at full height here" if missing
+               else "no full-height row is left to predict")
+        return lines + [f"Not done: {why}."]
+    try:
+        calibration = calibrate(rheology[["I", "mu", "mu_err"]], {row: profiles[row] for row in calibration_rows},
+                                form=form)
+        prediction = predict(calibration, held_out)
+    except InputError as exc:  # said, not hidden: e.g. too few scored strips to fit A and k on
+        return lines + [f"Not done: {exc}."]
+    frame = prediction.table()
+    rows = [{"held-out row": row, **{m: fmt.number(frame.loc[row, m], 3) for m in ("local", "cooperative", "cluster")},
+             "best": prediction.best[row], "scored strips": int(frame.loc[row, "n_layers"])} for row in frame.index]
+    return lines + [
+        f"The local law ({form}, weighted) is fitted on the {len(rheology)} plane-shear runs; A (cooperative) and k "
+        f"(cluster) on {', '.join(calibration_rows)} together, under that law: "
+        f"{calibration.parameter_text('cooperative')}, {calibration.parameter_text('cluster')}. Then the other "
+        "full-height rows are "
+        "predicted with no refit; each cell is the log error, the RMS of log10(I_model/I_DEM) over the row's "
+        "scored strips (lower is better).", "", table(pd.DataFrame(rows))]

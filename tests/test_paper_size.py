@@ -1,0 +1,63 @@
+"""The paper-size reproduction (issue 24), checked without running it: paper_size.toml pooled
+with medium.toml gives three box sizes at each I of the alpha check, changes nothing but the
+size between them, runs the four tallest Table 1 rows at full height with snapshots, and pins
+its numerics."""
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from lmpgran.report import PAPER_SIZE, case_of, plan_estimate, plan_studies, workflow
+from lmpgran.scenes.presets import TABLE_1
+
+ALPHA_I = (2e-3, 5e-3, 1e-2)
+TALLEST = ("psg-60-a", "psg-60-b", "pf-80-a", "pf-80-b")
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory):
+    return plan_studies(PAPER_SIZE, tmp_path_factory.mktemp("paper-size"))
+
+
+def _plane_shear(studies, cases):
+    return [job for study in studies for job in study.jobs
+            if job.scene.kind == "plane-shear" and case_of(job) in cases]
+
+
+def test_each_alpha_point_has_three_box_sizes(studies):
+    runs = _plane_shear(studies, {PAPER_SIZE.rheology_case, *PAPER_SIZE.cluster_cases})
+    for I in ALPHA_I:
+        sizes = sorted(job.scene.grains for job in runs if job.scene.inertial_number == pytest.approx(I))
+        assert sizes == [1000, 4000, 10_000], I
+
+
+def test_the_largest_boxes_differ_from_the_medium_ones_only_in_size(studies):
+    """The finite-size rule compares 4000 with 10 000 grains: nothing else may change."""
+    clusters = {job.scene.inertial_number: job.scene for job in _plane_shear(studies, {"clusters"})}
+    for job in _plane_shear(studies, {"alpha"}):
+        medium = clusters[job.scene.inertial_number]
+        same = dataclasses.replace(job.scene, grains=medium.grains, checkpoint_strain=medium.checkpoint_strain)
+        assert same == medium
+
+
+def test_the_four_tallest_rows_run_at_full_height_with_snapshots(studies):
+    paper_size = next(study for study in studies if study.name == "paper-size")
+    walls = {job.label: job.scene for job in paper_size.jobs if job.scene.kind != "plane-shear"}
+    for row in TALLEST:
+        scene, paper = walls[row], TABLE_1[row]
+        assert scene.height == paper.height and scene.gravity_number == paper.gravity_number
+        assert scene.wall_velocity == paper.wall_velocity
+        assert scene.dump_time and scene.profile_time  # snapshots for ℓ(y), profiles for I(y)
+    assert walls["pf-80-a-flows"].time < walls["pf-80-a"].time  # the cheap check first
+
+
+def test_every_paper_size_case_pins_its_numerics():
+    text = workflow("paper_size.toml").read_text()
+    assert text.count("[case.numerics]") == text.count("[[case]]")
+
+
+def test_the_estimate_counts_both_studies(studies):
+    cost = plan_estimate(PAPER_SIZE, studies, workers=2)
+    assert cost["jobs"] == sum(len(study.jobs) for study in studies) == cost["unfinished"]
+    assert cost["wall_hours"] >= cost["core_hours"] / 2
