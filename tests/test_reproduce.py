@@ -54,6 +54,8 @@ def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow
     assert (report.parent / "figures" / "fig4a_sizes_I0.1.png").stat().st_size > 10_000
     assert "## The cluster length inside the wall flows" in text
     assert "## Calibrate once, predict the rest" in text
+    checks = text.split("## Flow checks")[1].split("\n## ")[0]
+    assert "| pf-flows |" in checks and "pf-flows" not in text.split("## Figs. 6–8")[1]  # reported, not scored
     inside = text.split("## The cluster length inside the wall flows")[1].split("\n## ")[0]
     if "psg-dump" in inside:  # it flows: its ℓ(y) is measured, fitted and drawn
         assert (report.parent / "figures" / "ell_y_psg-dump.png").stat().st_size > 10_000

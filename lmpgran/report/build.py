@@ -29,7 +29,7 @@ from .plans import PAPER, PAPER_I_RANGE, QUICK, Plan, case_of, plan_studies, pro
 from .shear import (section_alpha, section_cluster_sizes, section_contacts, section_fig1, section_fig2,
                     section_fig4, section_finite_size, section_rheology)
 from .verdicts import Claim, ranking_claims, read_causes, section_verdicts
-from .walls import (cluster_length_claims, flowing_runs, measure_cluster_lengths, measure_length_scales, one_per_row,
+from .walls import (cluster_length_claims, flowing_runs, is_flow_check, section_flow_checks, measure_cluster_lengths, measure_length_scales, one_per_row,
                     section_calibration, section_cluster_lengths, section_prediction, section_walls,
                     section_xi_over_ell, xi_ell_claim)
 
@@ -132,7 +132,8 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     plane = [j for j in jobs_done if j.scene.kind == "plane-shear"]
     rheology_dirs = [j.directory for j in plane if case_of(j) == plan.rheology_case]
     shear_dirs = [j.directory for j in plane if case_of(j) in plan.cluster_cases]
-    wall_jobs = [j for j in jobs_done if j.scene.kind != "plane-shear"]
+    wall_jobs = [j for j in jobs_done if j.scene.kind != "plane-shear" and not is_flow_check(j.label)]
+    flow_checks = [j for j in jobs_done if j.scene.kind != "plane-shear" and is_flow_check(j.label)]
 
     body = section_fig1(fig1, figures)
     sweep = plane_shear_clusters(shear_dirs)
@@ -180,7 +181,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     scales = measure_length_scales(flowing)
     per_row, not_pooled = one_per_row(flowing, heights)
     left_out = {**no_profile, **not_flowing}
-    body += section_walls(comparisons, left_out, scales, figures)
+    body += section_flow_checks(flow_checks) + section_walls(comparisons, left_out, scales, figures)
     body += section_calibration(comparisons, fitted)
     body += section_xi_over_ell(scales, heights, {**left_out, **not_pooled})
     inside = measure_cluster_lengths(flowing, {j.label: j.directory for j in wall_jobs})

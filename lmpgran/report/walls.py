@@ -17,7 +17,8 @@ from ..continuum import figures as model_figures
 from ..continuum.compare import REGIONS, SCORE_STRAIN
 from ..continuum.lengths import cluster_length, fit_cluster_length
 from ..errors import InputError
-from ..stats import mean_over_runs
+from ..simulate.results import result_of
+from ..stats import estimate, mean_over_runs
 from .markdown import table
 from .measure import CLUSTER_STRIP_WIDTH, flows, length_scales, wall_cluster_lengths
 from .plans import PAPER
@@ -27,6 +28,38 @@ from .verdicts import Claim, judge
 #: of 2 (±0.3 dex) of the paper's guide for the eye, ⟨ξ⟩ = ⟨ℓ⟩/√24.
 XI_ELL_MARGIN_DEX = math.log10(2.0)
 GUIDE_DEX = math.log10(PAPER["xi_over_ell"])
+
+
+#: A wall case labelled ``<row>-flows`` is a short check that the row flows at all (e.g.
+#: pf-80-a, whose stopping height is estimated near 64d): reported on its own, never scored.
+FLOW_CHECK_SUFFIX = "-flows"
+
+
+def is_flow_check(label: str) -> bool:
+    return label.endswith(FLOW_CHECK_SUFFIX)
+
+
+def section_flow_checks(jobs) -> list[str]:
+    """Each short flow check: the layer's mean velocity over its second half and its last
+    quarter, each with its error bar, and what they say at 2σ: stopped (the last quarter's vx
+    within 2σ of 0), slowing down (below the second half's), or flowing."""
+    if not jobs:
+        return []
+    rows = []
+    for job in jobs:
+        result = result_of(job.directory)
+        time, vx = result.thermo["time"].to_numpy(float), result.thermo["vx"].to_numpy(float)
+        half, quarter = (estimate(vx[time >= f * time[-1]], warn=False) for f in (0.5, 0.75))
+        slowing = judge(half.mean - quarter.mean, math.hypot(half.error, quarter.error), 0.0) == "disagree" \
+            and quarter.mean < half.mean
+        state = ("stopped" if judge(quarter.mean, quarter.error, 0.0) == "agree" else
+                 "slowing down" if slowing else "flowing")
+        rows.append({"check": job.label, "H/d": job.scene.height, "time": fmt.number(result.record["scene"]["time"], 4),
+                     "mean vx, second half": fmt.estimate(half.mean, half.error),
+                     "mean vx, last quarter": fmt.estimate(quarter.mean, quarter.error), "state at 2σ": state})
+    return ["", "## Flow checks", "",
+            "Short runs made first, to see whether a row flows at all at its full height before its long run "
+            "(a layer below its stopping height stops). They are not scored.", "", table(pd.DataFrame(rows))]
 
 
 def row_of(label: str) -> str:
