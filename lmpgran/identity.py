@@ -32,12 +32,12 @@ def key(data: dict, length: int = 16) -> str:
 
 
 #: What sets only how long a scene runs, never what it is: a run can be extended.
-RUN_LENGTH_FIELDS = ("target_error", "max_strain")
+RUN_LENGTH_FIELDS = ("target_error", "max_strain", "max_time")
 
 
 def scene_key(scene, length: int = 16) -> str:
     """The identity of a scene: a hash of everything that defines it (its ``to_dict``) but
-    its run length (``strain`` or ``time``: its ``length_field``) and precision target, so
+    its run length (``strain`` or ``time``: its ``length_field``), precision target and cap, so
     that a longer run of a scene is the same run, extended."""
     excluded = {scene.length_field, *RUN_LENGTH_FIELDS}
     return key({k: v for k, v in scene.to_dict().items() if k not in excluded}, length)

@@ -27,12 +27,12 @@ from ..errors import InputError
 from ..geometry import PROFILE_BIN, PROFILE_SUBSTRIPS
 from .extras import ExtraCommand, check_extra_commands
 from .material import BAROSTAT_PHI, CONTACT_LAWS, RECORDED_NUMERICS, Material, Numerics
-from .plane_shear import MAX_STRAIN_FACTOR, MAX_TARGET_ERROR, MIN_GRAINS, PlaneShear
-from .schedule import (LAMMPS_INT_MAX, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,
+from .plane_shear import MAX_STRAIN_FACTOR, MIN_GRAINS, PlaneShear
+from .schedule import (LAMMPS_INT_MAX, MAX_TARGET_ERROR, MIN_STEPS_PER_COLLISION, PRIVATE_FIELDS, SCENES,
                        UNSTABLE_DT_FRACTION, Schedule, register_scene)
-from .wall_flows import MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow
+from .wall_flows import MAX_TIME_FACTOR, MAX_WALL_STEP, Poiseuille, ShearWithGravity, WallFlow
 
-__all__ = ["BAROSTAT_PHI", "CONTACT_LAWS", "ExtraCommand", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_WALL_STEP", "MIN_GRAINS",
+__all__ = ["BAROSTAT_PHI", "CONTACT_LAWS", "ExtraCommand", "LAMMPS_INT_MAX", "RECORDED_NUMERICS", "MAX_STRAIN_FACTOR", "MAX_TARGET_ERROR", "MAX_TIME_FACTOR", "MAX_WALL_STEP", "MIN_GRAINS",
            "MIN_STEPS_PER_COLLISION", "PRIVATE_FIELDS", "PROFILE_BIN", "PROFILE_SUBSTRIPS", "SCENES",
            "UNSTABLE_DT_FRACTION", "Material", "Numerics", "PlaneShear", "Poiseuille", "Scene", "Schedule",
            "ShearWithGravity", "WallFlow", "check_extra_commands", "load_scene", "read_toml", "register_scene", "scene_from_dict"]
@@ -42,7 +42,8 @@ class Scene(Protocol):
     """What the rest of lmpgran may ask of any scene (every kind has all of it).
 
     The optional capabilities are None (or zero) on a kind that lacks them: ``target_error``,
-    ``max_strain`` (a run to a precision), ``transient_strain`` (a given transient),
+    ``max_strain`` or ``max_time`` (a run to a precision; ``max_length`` is the one of the
+    scene's ``length_field``), ``transient_strain`` (a given transient),
     ``analysis_every`` (in-situ analysis), ``contact_every`` (contact dumps), ``lees_edwards``
     (a sheared periodic box) and ``gravity_vector`` (a body force, (0, 0) without gravity).
     """
@@ -57,6 +58,9 @@ class Scene(Protocol):
     allow_unstable: bool
     target_error: float | None
     max_strain: float | None
+    max_time: float | None
+    max_length_field: str
+    max_length: float | None
     transient_strain: float | None
     lees_edwards: dict | None
     gravity_vector: tuple[float, float]

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 from ..checks import integer, number, positive, require
 from ..errors import InputError
@@ -12,28 +11,10 @@ from .material import Material, Numerics, store_floats
 from .schedule import LAMMPS_INT_MAX, Schedule, check_pressure, register_scene
 
 MIN_GRAINS = 50
-#: A target relative error of mu must be below this (a 50% error bar is no measurement).
-MAX_TARGET_ERROR = 0.5
 #: Without ``max_strain``, a run to a precision may reach this many times its ``strain``.
 MAX_STRAIN_FACTOR = 20.0
 #: Largest shear of the box per step: beyond it a contact is crossed in a few steps.
 MAX_SHEAR_STEP = 1e-3
-
-
-def fraction(name: str, value: Any) -> float:
-    """A relative error given as a fraction (0.005) or a percentage string ("0.5%")."""
-    given = value
-    if isinstance(value, str):
-        text = value.strip()
-        try:
-            value = float(text[:-1]) / 100 if text.endswith("%") else float(text)
-        except ValueError:
-            raise InputError(f"{name}: expected a fraction such as 0.005 or a percentage such as "
-                             f"'0.5%', got {given!r}") from None
-    v = number(name, value)
-    require(name, given, 0 < v < MAX_TARGET_ERROR,
-            f"a relative error in (0, {MAX_TARGET_ERROR:g}) (e.g. 0.005 or '0.5%')")
-    return v
 
 
 @register_scene
@@ -113,7 +94,7 @@ class PlaneShear(Schedule):
             if getattr(self, name) is not None:
                 positive(name, getattr(self, name))
         positive("checkpoint_strain", self.checkpoint_strain)
-        self._check_target()
+        self._check_target(MAX_STRAIN_FACTOR)
         self._check_run_settings()
         check_pressure("pressure", self.pressure, self.material)
         if self.timestep * self.shear_rate_value > MAX_SHEAR_STEP:
@@ -123,23 +104,8 @@ class PlaneShear(Schedule):
                 f"{name}: {getattr(self, name):g} shears the box by more than "
                 f"{MAX_SHEAR_STEP:g} per step at E={self.material.youngs_modulus:g}; lower it or E"
             )
-        self._check_step_limit("strain", self.strain)
-        if self.max_strain is not None:
-            self._check_step_limit("max_strain", self.max_strain)
+        self._check_lengths()
         self._check_analysis_grains()
-
-    def _check_target(self) -> None:
-        if self.target_error is None:
-            if self.max_strain is not None:
-                raise InputError(f"max_strain: only with target_error (a run to a precision), "
-                                 f"got {self.max_strain!r}")
-            return
-        object.__setattr__(self, "target_error", fraction("target_error", self.target_error))
-        if self.max_strain is None:  # fixed now, so that extending the strain keeps the cap
-            object.__setattr__(self, "max_strain", MAX_STRAIN_FACTOR * self.strain)
-        m = number("max_strain", self.max_strain)
-        require("max_strain", self.max_strain, m >= self.strain, f">= strain={self.strain:g}")
-        object.__setattr__(self, "max_strain", m)
 
     def _check_analysis_grains(self) -> None:
         grains = self.analysis_grains

@@ -11,6 +11,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from typing import Any
+
 from ..checks import integer, number, require
 from ..errors import InputError
 from .extras import check_extra_commands
@@ -29,7 +31,9 @@ LAMMPS_INT_MAX = 2**31 - 1
 #: rigid-grain limit that the paper's P/E = 1e-3 stands for.
 MAX_PRESSURE_OVER_MODULUS = 0.1
 #: Fields left out of a scene's dict while unset, so that scenes without them keep their hashes.
-_UNSET_OMITTED = ("contact_strain", "analysis_strain", "analysis_grains", "target_error", "max_strain")
+_UNSET_OMITTED = ("contact_strain", "analysis_strain", "analysis_grains", "target_error", "max_strain", "max_time")
+#: A target relative error must be below this (a 50% error bar is no measurement).
+MAX_TARGET_ERROR = 0.5
 
 #: Scene classes by their ``kind``: what a scene file's ``kind`` picks (see register_scene).
 SCENES: dict[str, type] = {}
@@ -41,6 +45,22 @@ def register_scene(cls: type) -> type:
         raise ValueError(f"scene kind {cls.kind!r} is already {SCENES[cls.kind].__name__}")
     SCENES[cls.kind] = cls
     return cls
+
+
+def fraction(name: str, value: Any) -> float:
+    """A relative error given as a fraction (0.005) or a percentage string ("0.5%")."""
+    given = value
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            value = float(text[:-1]) / 100 if text.endswith("%") else float(text)
+        except ValueError:
+            raise InputError(f"{name}: expected a fraction such as 0.005 or a percentage such as "
+                             f"'0.5%', got {given!r}") from None
+    v = number(name, value)
+    require(name, given, 0 < v < MAX_TARGET_ERROR,
+            f"a relative error in (0, {MAX_TARGET_ERROR:g}) (e.g. 0.005 or '0.5%')")
+    return v
 
 
 def check_pressure(name: str, pressure: float, material: Material) -> None:
@@ -59,7 +79,9 @@ class Schedule:
     ``dt_fraction``, ``material``, ``numerics`` and ``allow_unstable``, the interval fields of
     its outputs, and ``progress_per_step``; its ``__post_init__`` calls
     ``_check_run_settings``. The class attributes below are the optional capabilities of
-    lmpgran.scenes.Scene, off unless a kind declares them as fields.
+    lmpgran.scenes.Scene, off unless a kind declares them as fields. A kind that runs to a
+    precision declares ``target_error`` and the cap of its length field, ``max_<length_field>``
+    (``max_strain``, ``max_time``; :attr:`max_length`), and calls ``_check_target``.
 
     Every kind inherits one field from here, keyword-only: ``extra_commands``, LAMMPS commands
     (strings) that the deck issues in a marked section after lmpgran's own (compute rdf and
@@ -74,6 +96,7 @@ class Schedule:
     length_field: ClassVar[str]
     target_error = None
     max_strain = None
+    max_time = None
     transient_strain = None
     analysis_grains = None
     lees_edwards = None
@@ -117,9 +140,19 @@ class Schedule:
         return self.steps_for(self.progress_total)
 
     @property
+    def max_length_field(self) -> str:
+        """The field that caps a run to a precision: ``max_<length_field>``."""
+        return f"max_{self.length_field}"
+
+    @property
+    def max_length(self) -> float | None:
+        """The most a run to a precision may run, in its ``length_field``'s unit (None: not one)."""
+        return getattr(self, self.max_length_field, None)
+
+    @property
     def max_steps(self) -> int:
         """The most steps a run to a precision may take (its ``steps`` otherwise)."""
-        return self.steps if self.max_strain is None else self.steps_for(self.max_strain)
+        return self.steps if self.max_length is None else self.steps_for(self.max_length)
 
     def _every(self, output: str) -> int | None:
         length = self.interval(output)
@@ -196,6 +229,30 @@ class Schedule:
                     f"in (0, {fmax:g}] of the collision time (larger steps are unstable)")
         if not isinstance(self.material, Material):
             raise InputError(f"material: expected a Material, got {type(self.material).__name__}")
+
+    def _check_target(self, factor: float) -> None:
+        """A run to a precision: ``target_error`` a relative error (a fraction or "0.5%"), and
+        the cap ``max_<length_field>`` only with it, at least the length, by default ``factor``
+        x the length (fixed now, so that extending the length keeps the cap)."""
+        cap, field = self.max_length_field, self.length_field
+        length = getattr(self, field)
+        if self.target_error is None:
+            if getattr(self, cap) is not None:
+                raise InputError(f"{cap}: only with target_error (a run to a precision), got {getattr(self, cap)!r}")
+            return
+        object.__setattr__(self, "target_error", fraction("target_error", self.target_error))
+        if getattr(self, cap) is None:
+            object.__setattr__(self, cap, factor * length)
+        given = getattr(self, cap)
+        m = number(cap, given)
+        require(cap, given, m >= length, f">= {field}={length:g}")
+        object.__setattr__(self, cap, m)
+
+    def _check_lengths(self) -> None:
+        """The run's length, and a run to a precision's cap, within LAMMPS's step count."""
+        self._check_step_limit(self.length_field, self.progress_total)
+        if self.max_length is not None:
+            self._check_step_limit(self.max_length_field, self.max_length)
 
     def _check_step_limit(self, length_name: str, length: float) -> None:
         steps = self.steps_for(length)

@@ -13,6 +13,8 @@ from .schedule import LAMMPS_INT_MAX, Schedule, check_pressure, register_scene
 
 #: Largest wall displacement per step, in d: beyond it a contact is crossed in a few steps.
 MAX_WALL_STEP = 1e-3
+#: Without ``max_time``, a run to a precision may reach this many times its ``time``.
+MAX_TIME_FACTOR = 10.0
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,15 @@ class WallFlow(Schedule):
     Steadiness is detected from the thermo, not assumed; ``record_strain`` is the paper's
     recording target (the slowest reported layer shears at least this much in the steady
     window), checked and reported by the runner.
+
+    ``target_error`` (a fraction, or a string such as "5%") runs to a precision: the run is
+    extended in chunks until the relative standard error of I in every strip of the flowing
+    core (the strips clear of the walls' roughness whose I is at least a tenth of the largest;
+    lmpgran.simulate.precision) is at most it, the window is steady, holds MIN_INDEPENDENT
+    profile blocks and every core strip sheared ``record_strain``, or until ``max_time``
+    (default MAX_TIME_FACTOR x ``time``, fixed when the scene is made). It needs
+    ``profile_time``. ``time`` is then the first length tried; neither it nor the target and
+    cap are part of the scene's identity (lmpgran.identity).
     """
 
     height: float = 30.0
@@ -54,6 +65,8 @@ class WallFlow(Schedule):
     dt_fraction: float = 0.02
     material: Material = field(default_factory=Material)
     numerics: Numerics = field(default_factory=Numerics, kw_only=True)
+    target_error: float | None = field(default=None, kw_only=True)
+    max_time: float | None = field(default=None, kw_only=True)
     #: Tests only: lets dt_fraction exceed the stable 0.1 (to show the health watch at work).
     allow_unstable: bool = field(default=False, kw_only=True)
 
@@ -77,6 +90,10 @@ class WallFlow(Schedule):
                 require(name, value, value <= self.time, f"<= time={self.time:g}")
         positive("checkpoint_time", self.checkpoint_time)
         positive("record_strain", self.record_strain)
+        self._check_target(MAX_TIME_FACTOR)
+        if self.target_error is not None and self.profile_time is None:
+            raise InputError("profile_time: a run to a precision (target_error) measures the steady strip "
+                             "profiles; give profile_time (their block length), got None")
         self._check_run_settings()
         # The same size check as plane shear's grains, before a start is allocated.
         most = math.floor(math.sqrt(LAMMPS_INT_MAX * mean_disc_area(self.material.polydispersity)
@@ -87,7 +104,7 @@ class WallFlow(Schedule):
         if self.wall_speed * self.timestep > MAX_WALL_STEP:
             raise InputError(f"wall_velocity: {self.wall_velocity:g} moves the wall more than "
                              f"{MAX_WALL_STEP:g}d per step at E={self.material.youngs_modulus:g}; lower it")
-        self._check_step_limit("time", self.time)
+        self._check_lengths()
         store_floats(self)
 
     def _check_wall_velocity(self) -> None:
