@@ -321,11 +321,30 @@ def recording(scene, profiles: pd.DataFrame | None) -> dict:
     }
 
 
+def steady_window(scene, thermo: pd.DataFrame) -> SteadyWindow:
+    """The steady window of a wall run: :func:`detect_steady`, never before the layer's floor."""
+    return detect_steady(thermo, floor_time=steady_floor(scene.height))
+
+
+def window_rows(thermo: pd.DataFrame, window: SteadyWindow) -> pd.DataFrame:
+    """The thermo rows of the steady window."""
+    return thermo[thermo["time"] > window.from_time]
+
+
+def steady_profiles(scene, workdir: Path, window: SteadyWindow, gap: float) -> pd.DataFrame | None:
+    """The strip profiles over ``window`` from the run's strips file (:func:`strip_profiles`),
+    or None if the scene has no profiles or none were written yet."""
+    strips_path = Path(workdir) / STRIPS_FILE
+    if not scene.profile_every or not strips_path.exists():
+        return None
+    return strip_profiles(scene, read_strips(strips_path), window, gap)
+
+
 def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, Estimate], dict]:
     """Steady estimates of a wall run, its strip profiles (written next to run.json) and the
     steady-state and recording checks for run.json."""
-    window = detect_steady(thermo, floor_time=steady_floor(scene.height))
-    steady_rows = thermo[thermo["time"] > window.from_time]
+    window = steady_window(scene, thermo)
+    steady_rows = window_rows(thermo, window)
     length = scene.width
     series = {
         "vx": steady_rows["vx"],
@@ -341,14 +360,11 @@ def wall_report(scene, thermo: pd.DataFrame, workdir: Path) -> tuple[dict[str, E
     }
     steady = estimate_all({name: values.to_numpy() for name, values in series.items()})
     extra = {"steady_state": window.as_record(), "profiles": None}
-    profiles = None
-    strips_path = Path(workdir) / STRIPS_FILE
-    if scene.profile_every and strips_path.exists():
-        profiles = strip_profiles(scene, read_strips(strips_path), window, steady["gap"].mean)
-        if profiles is not None:
-            with atomic(Path(workdir) / PROFILES_FILE) as tmp:  # never a half-written table
-                profiles.to_parquet(tmp, index=False)
-            extra["profiles"] = PROFILES_FILE
+    profiles = steady_profiles(scene, workdir, window, steady["gap"].mean)
+    if profiles is not None:
+        with atomic(Path(workdir) / PROFILES_FILE) as tmp:  # never a half-written table
+            profiles.to_parquet(tmp, index=False)
+        extra["profiles"] = PROFILES_FILE
     extra["recording"] = recording(scene, profiles)
     return steady, extra
 

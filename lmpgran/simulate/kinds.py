@@ -25,6 +25,7 @@ from ..rundir.thermo import THERMO_COLUMNS, describe_transient, steady_state
 from ..scenes import BAROSTAT_PHI, SCENES, PlaneShear, Scene, Schedule, WallFlow
 from ..scenes.walls import wall_layout, write_start
 from .packing import prepare_packing
+from .precision import describe_length
 from .templating import contact_context
 
 #: Steps between the samples of a wall scene's strip profiles (a divisor of every profile
@@ -195,11 +196,8 @@ class PlaneShearKind(SceneKind):
         return f"I{scene.inertial_number_value:g}-N{scene.grains}"
 
     def describe(self, scene: PlaneShear) -> str:
-        length = (f"strain {scene.strain:g}" if scene.target_error is None else
-                  f"to mu within {100 * scene.target_error:g}% (strain {scene.strain:g} first, "
-                  f"at most {scene.max_strain:g})")
         return (f"plane shear: {scene.grains} grains, I = {scene.inertial_number_value:g}, "
-                f"{length}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
+                f"{describe_length(scene)}, dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
 
 
 class WallFlowKind(SceneKind):
@@ -269,7 +267,7 @@ class WallFlowKind(SceneKind):
     def describe(self, scene: WallFlow) -> str:
         drive = (f"v_w = {scene.wall_velocity:g}, " if scene.wall_velocity is not None else "")
         return (f"{scene.kind}: H = {scene.height:g}, {scene.flow_grains} grains, {drive}"
-                f"rho g d/P_w = {scene.gravity_number:g}, time {scene.time:g}, "
+                f"rho g d/P_w = {scene.gravity_number:g}, {describe_length(scene)}, "
                 f"dt = {scene.timestep:.4g} = {scene.dt_fraction:g} t_c")
 
 

@@ -220,6 +220,13 @@ def reopen(workdir: str | Path | RunDir, scene: Scene) -> None:
     set_length(rundir, scene)
 
 
+def at_length(scene: Scene, length: float) -> Scene:
+    """``scene`` run to ``length`` (its ``length_field``); a run to a precision's cap is raised
+    to it if it was shorter."""
+    extra = {scene.max_length_field: max(scene.max_length, length)} if scene.max_length else {}
+    return dataclasses.replace(scene, **{scene.length_field: length}, **extra)
+
+
 def extend(workdir: str | Path | RunDir, strain: float | None = None, *, time: float | None = None,
            progress: bool = True, ranks: int = 1, checkpoint_seconds: float = CHECKPOINT_SECONDS,
            launch=None, callbacks=None) -> RunResult:
@@ -241,7 +248,5 @@ def extend(workdir: str | Path | RunDir, strain: float | None = None, *, time: f
     current = scene.progress_total
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > current:
         raise InputError(f"{field}: must be a number > the run's {field}={current:g} to extend it, got {value!r}")
-    extra = {"max_strain": max(scene.max_strain, value)} if scene.max_strain else {}
-    longer = dataclasses.replace(scene, **{field: value}, **extra)
-    return run(longer, rundir, resume=True, progress=progress, ranks=ranks,
+    return run(at_length(scene, value), rundir, resume=True, progress=progress, ranks=ranks,
                checkpoint_seconds=checkpoint_seconds, launch=launch, callbacks=callbacks)

@@ -24,7 +24,7 @@ from . import processes as lifeline
 from .checkpoints import Checkpoints, as_rundir, latest_checkpoint, prepare_resume, run_deck
 from .extensions import call_callbacks, check_callbacks
 from .kinds import scene_kind
-from .precision import next_strain
+from .precision import next_length
 from ..analysis.insitu import InSitu
 from ..errors import InputError, LammpsError, RunStopped, SimulationError
 from ..lammps_env import find_mpi_library, lammps_module
@@ -269,13 +269,14 @@ class _Chunks:
 
     def _lengthen_to_precision(self):
         """At the end of a run to a precision: the scene to go on with, longer if its target is
-        not met yet (rank 0 decides from the thermo file and records the new length before any
-        rank runs past the old one, so a resume after a kill knows it), and its last step."""
+        not met yet (rank 0 decides from the thermo file, and the strips file of a wall flow,
+        both written by LAMMPS up to this step, and records the new length before any rank runs
+        past the old one, so a resume after a kill knows it), and its last step."""
         scene, rundir = self.scene, self.checkpoints.rundir
         longer = None
         if self.rank0:
-            strain = next_strain(scene, read_thermo(rundir.thermo, scene_kind(scene).thermo_columns))
-            longer = None if strain is None else dataclasses.replace(scene, strain=strain)
+            length = next_length(scene, read_thermo(rundir.thermo, scene_kind(scene).thermo_columns), rundir.path)
+            longer = None if length is None else dataclasses.replace(scene, **{scene.length_field: length})
             if longer is not None and longer.steps <= scene.steps:
                 longer = None  # within a step of the cap
             if longer is not None:

@@ -142,7 +142,7 @@ def finish(scene: Scene, workdir: str | Path | RunDir) -> RunResult:
         "provenance": provenance_record(scene, rundir, executed),
     }
     if scene.target_error is not None:
-        record["precision"] = precision_report(scene, thermo)
+        record["precision"] = precision_report(scene, thermo, workdir)
     if rundir.holds_run():
         raise SimulationError(f"{rundir.record_file} appeared while running: two runs share {workdir}")
     rundir.write_record(record)
