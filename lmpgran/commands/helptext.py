@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..scenes import MAX_STRAIN_FACTOR, Material, PlaneShear
+from ..scenes import MAX_STRAIN_FACTOR, MAX_TIME_FACTOR, Material, PlaneShear
+from ..simulate.precision import CORE_FRACTION
 
 # Units: grain diameter d = 1, grain density rho = 1, pressure P = 1 (docs: Units).
 _SCENE = {
@@ -21,8 +22,11 @@ _SCENE = {
     "checkpoint_strain": ("interval between checkpoints", "strain"),
     "seed": ("random seed of the packing and velocities; the same seed repeats a run exactly", ""),
     "dt_fraction": ("timestep as a fraction of the smallest pair's collision time t_c", "t_c"),
-    "target_error": ("run until the relative standard error of mu is at most this, e.g. 1%", ""),
-    "max_strain": ("longest strain a --precision run may reach", "strain"),
+    "target_error": ("run until the relative standard error of mu (plane shear), or of I in every strip "
+                     f"of a wall flow's flowing core (a preset: I >= {CORE_FRACTION:g} of its largest), is at most this, "
+                     "e.g. 1%", ""),
+    "max_strain": ("longest strain a --precision run of plane shear may reach", "strain"),
+    "max_time": ("longest time a --precision run of a wall preset may reach", "d sqrt(rho/P)"),
 }
 _NONE = {
     "transient_strain": "detected on the mu series",
@@ -30,8 +34,9 @@ _NONE = {
     "contact_strain": "none",
     "analysis_strain": "none",
     "analysis_grains": "none",
-    "target_error": "fixed --strain",
+    "target_error": "a fixed length: --strain, or the preset's time",
     "max_strain": f"{MAX_STRAIN_FACTOR:g} x --strain",
+    "max_time": f"{MAX_TIME_FACTOR:g} x the preset's time",
 }
 _MATERIAL = {
     "youngs_modulus": ("Young's modulus E of the grains", "P"),
@@ -61,7 +66,7 @@ def _line(text: str, unit: str, default) -> str:
 
 
 def scene_help(field: str) -> str:
-    """The help of the plane-shear flag that sets ``field``."""
+    """The help of the plane-shear (or run-to-a-precision) flag that sets ``field``."""
     text, unit = _SCENE[field]
     default = _defaults(PlaneShear).get(field)
     if field == "inertial_number":

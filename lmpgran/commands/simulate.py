@@ -16,15 +16,16 @@ from ..checks import integer_text, positive_text
 from ..simulate.decks import render_deck
 from ..simulate.kinds import scene_kind
 from ..simulate.engine import CHECKPOINT_SECONDS, extend, latest_checkpoint, resume, run
+from ..simulate.lifecycle import at_length
 from ..identity import scene_key
 from .. import fmt
 from ..errors import InputError, LmpgranWarning
-from ..scenes.presets import PRESETS, preset
+from ..scenes.presets import PRESETS, TABLE_1, preset
 from ..rundir import SCENE_FILE, RunDir
 from . import add_ranks, output_path
 from .estimates import announce, check_ranks, duration
 from .helptext import material_help, scene_help
-from ..scenes import Material, PlaneShear, Scene, load_scene
+from ..scenes import SCENES, Material, PlaneShear, Scene, load_scene
 from ..study.cost import check_size, measured_rate, run_cost
 
 # CLI flag -> (scene field, type). Material flags go into the Material.
@@ -43,9 +44,13 @@ SCENE_FLAGS = {
     "checkpoint_strain": ("checkpoint_strain", float),
     "seed": ("seed", int),
     "dt_fraction": ("dt_fraction", float),
-    # Run to a precision: a relative standard error of mu ("0.5%" or 0.005), up to max_strain.
+}
+# Run to a precision: a relative standard error ("0.5%" or 0.005) of mu (plane shear) or of I in
+# a wall flow's flowing core (a preset), up to the cap of the scene's length.
+PRECISION_FLAGS = {
     "precision": ("target_error", str),
     "max_strain": ("max_strain", float),
+    "max_time": ("max_time", float),
 }
 MATERIAL_FLAGS = {
     "E": ("youngs_modulus", float),
@@ -71,6 +76,9 @@ def _add_scene_arguments(p, optional: bool = False) -> None:
     g = p.add_argument_group("plane shear")
     for flag in SCENE_FLAGS:
         g.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=scene_help(SCENE_FLAGS[flag][0]))
+    a = p.add_argument_group("run to a precision (plane shear, or a preset)")
+    for flag in PRECISION_FLAGS:
+        a.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=scene_help(PRECISION_FLAGS[flag][0]))
     m = p.add_argument_group("material")
     for flag in MATERIAL_FLAGS:
         m.add_argument(f"--{flag.replace('_', '-')}", dest=flag, metavar="X", help=material_help(MATERIAL_FLAGS[flag][0]))
@@ -87,6 +95,21 @@ def scene_from_args(args) -> Scene:
     return dataclasses.replace(scene, extra_commands=(*scene.extra_commands, *extra)) if extra else scene
 
 
+def _precision_fields(args, cls) -> dict:
+    """The run-to-a-precision fields of the command line, for a scene of class ``cls``."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    out = {}
+    for flag, (name, kind) in PRECISION_FLAGS.items():
+        value = getattr(args, flag)
+        if value is None:
+            continue
+        if name not in names:
+            raise InputError(f"--{flag.replace('_', '-')}: not for {cls.kind} scenes; their cap is "
+                             f"--max-{cls.length_field}")
+        out[name] = _convert(flag, value, kind)
+    return out
+
+
 def _scene_of_args(args) -> Scene:
     given = {f: getattr(args, f) for f in SCENE_FLAGS if getattr(args, f) is not None}
     material = {f: getattr(args, f) for f in MATERIAL_FLAGS if getattr(args, f) is not None}
@@ -94,15 +117,15 @@ def _scene_of_args(args) -> Scene:
         raise InputError(f"--quick: only for Table 1 presets ({', '.join(PRESETS)}), not {args.scene!r}")
     if args.scene in PRESETS:
         if given or material:
-            raise InputError(f"scene: flags cannot be combined with the preset {args.scene}; "
-                             "write a scene file instead")
-        return preset(args.scene, quick=args.quick)
+            raise InputError(f"scene: flags cannot be combined with the preset {args.scene} (but "
+                             "--precision and --max-time); write a scene file instead")
+        return preset(args.scene, quick=args.quick, **_precision_fields(args, SCENES[TABLE_1[args.scene].geometry]))
     if args.scene == PlaneShear.kind:
         fields = {SCENE_FLAGS[f][0]: _convert(f, v, SCENE_FLAGS[f][1]) for f, v in given.items()}
         mat = {MATERIAL_FLAGS[f][0]: _convert(f, v, MATERIAL_FLAGS[f][1]) for f, v in material.items()}
-        return PlaneShear(material=Material(**mat), **fields)
+        return PlaneShear(material=Material(**mat), **fields, **_precision_fields(args, PlaneShear))
     if args.scene.endswith(".toml"):
-        if given or material:
+        if given or material or any(getattr(args, f) is not None for f in PRECISION_FLAGS):
             raise InputError("scene: flags cannot be combined with a scene file; edit the file instead")
         return load_scene(args.scene)
     raise InputError(f"scene: unknown scene {args.scene!r}; allowed: plane-shear, a preset "
@@ -249,7 +272,7 @@ def _extend(args) -> int:
     rundir = RunDir(args.workdir)
     scene = rundir.scene()
     if rundir.holds_run() and set(lengths) == {scene.length_field} and lengths[scene.length_field] > scene.progress_total:
-        longer = dataclasses.replace(scene, **lengths)  # the checks of a bad length are extend's
+        longer = at_length(scene, lengths[scene.length_field])  # the checks of a bad length are extend's
         announce(longer, rundir.path, ranks=ranks, yes=args.yes, steps=longer.steps - scene.steps)
     result = extend(args.workdir, **lengths, progress=not args.no_progress, ranks=ranks, checkpoint_seconds=seconds)
     print_summary(result)
