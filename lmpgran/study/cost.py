@@ -102,7 +102,7 @@ def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM
 
 def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
-    to a precision: its ``max_strain``, the most it may run)."""
+    to a precision: its cap, ``max_strain`` or ``max_time``, the most it may run)."""
     scene = job.scene
     steps = scene.max_steps  # a run to a precision: the most it may run
     cost = run_cost(scene, rate=rate, steps=steps)

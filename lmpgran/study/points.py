@@ -13,9 +13,12 @@ A study file has these tables (every other key is an error naming the key and th
                 report with that plan's layout (``lmpgran reproduce --study``)
     [resources] ranks, time: per-job defaults for batch submission
 
-A job's table may set ``target_error`` (``"1%"`` or 0.01; and ``max_strain``) to run that
-state point to a precision of its mu (lmpgran.simulate.precision). The run length and the target are not
-part of a job's identity: a study asking for a longer run of a job extends the run it has.
+A job's table may set ``target_error`` (``"1%"`` or 0.01) to run that state point to a
+precision (lmpgran.simulate.precision): of its mu for plane shear (capped by ``max_strain``), of I
+over the flowing core of its strip profile for a wall flow (capped by ``max_time``; beside a
+``preset``, e.g. ``preset = "psg-30-a"``, ``target_error = "5%"``). The run length, the target
+and the cap are not part of a job's identity: a study asking for a longer run of a job extends
+the run it has.
 
 A job's table may name a Table 1 ``preset`` (``preset_quick = true``: its scaled-down variant):
 the preset's parameters are the base that the job's other keys override.
