@@ -75,6 +75,11 @@ def windows(profiles, width=2.0, clearance=1.5):
     (lambda: ShearWithGravity(wall_velocity=5.0), "wall_velocity"),
     (lambda: preset("psg-45-a"), "psg-60-a, psg-60-b"),
     (lambda: scene_from_dict({"kind": "pf", "wall_velocity": 0.3}), "wall_velocity"),
+    # Runs to a precision: on the strip profiles, with a cap only beside a target and past the time.
+    (lambda: ShearWithGravity(target_error=0.05), "profile_time"),
+    (lambda: Poiseuille(max_time=5000.0), "max_time"),
+    (lambda: ShearWithGravity(profile_time=10, target_error=0.05, max_time=500), "max_time"),
+    (lambda: Poiseuille(profile_time=10, target_error="5 percent"), "target_error"),
 ])
 def test_bad_input_is_a_one_line_error_naming_the_parameter(make, names):
     with pytest.raises(InputError) as err:
