@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -79,7 +79,7 @@ class Precision:
     steady: bool = True
     independent: float = math.nan
     behind: float = 0.0
-    details: dict = field(default_factory=dict)
+    details: dict = dataclasses.field(default_factory=dict)
 
     @property
     def relative_error(self) -> float:
