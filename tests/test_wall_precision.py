@@ -13,8 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from lmpgran.analysis.profiles import (WALL_THERMO_COLUMNS, detect_steady, read_profiles,
-                                      steady_floor)
+from lmpgran.analysis.profiles import WALL_THERMO_COLUMNS, detect_steady, read_profiles, steady_floor
 from lmpgran.cli import build_parser
 from lmpgran.commands.simulate import scene_from_args
 from lmpgran.errors import InputError
