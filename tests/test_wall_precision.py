@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from lmpgran.analysis.profiles import WALL_THERMO_COLUMNS, detect_steady, read_profiles, steady_floor
-from lmpgran.cli import build_parser
+from lmpgran.cli import build_parser, main
 from lmpgran.commands.simulate import scene_from_args
 from lmpgran.errors import InputError
 from lmpgran.identity import scene_key
@@ -23,7 +23,7 @@ from lmpgran.rundir.thermo import read_thermo
 from lmpgran.scenes import MAX_TIME_FACTOR, PlaneShear, Poiseuille, ShearWithGravity
 from lmpgran.scenes.presets import preset
 from lmpgran.simulate import precision
-from lmpgran.simulate.engine import extend, resume, run
+from lmpgran.simulate.engine import resume, run
 from lmpgran.simulate.lifecycle import at_length
 from lmpgran.simulate.precision import (CORE_FRACTION, MARGIN, MAX_GROWTH, MIN_GROWTH, lengthened, next_length,
                                         precision_of, summary_line, unmet_reason)
@@ -183,7 +183,7 @@ def test_a_wall_run_grows_until_its_core_is_within_the_target(tmp_path):
 
 
 @pytest.mark.lammps
-def test_a_strict_target_stops_at_max_time_and_says_why(tmp_path):
+def test_a_strict_target_stops_at_max_time_and_says_why(tmp_path, capsys):
     scene = ShearWithGravity(time=12, target_error=0.01, max_time=24, seed=seed(13), **FAST)
     result = run(scene, tmp_path / "r", progress=False)
     reached = result.record["precision"]
@@ -195,10 +195,12 @@ def test_a_strict_target_stops_at_max_time_and_says_why(tmp_path):
     line = next(line for line in result.summary().splitlines() if line.startswith("precision: "))
     assert line.startswith("precision: target 1% NOT met (") and "relative error of I of the flowing core" in line
     assert "stopped at max_time 24; raise max_time to go on" in line
-    # Extending it raises the cap with the time.
-    longer = extend(result.workdir, time=30, progress=False)
-    assert longer.record["scene"]["time"] == 30.0 and longer.record["scene"]["max_time"] == 30.0
-    assert longer.record["precision"]["time"] == 30.0 and longer.record["resumed_from"] is not None
+    # `lmpgran extend` past the cap raises the cap with the time (its estimate too).
+    assert main(["extend", str(result.workdir), "--time", "30", "--no-progress"]) == 0
+    longer = json.loads((result.workdir / "run.json").read_text())
+    assert longer["scene"]["time"] == 30.0 and longer["scene"]["max_time"] == 30.0
+    assert longer["precision"]["time"] == 30.0 and longer["resumed_from"] is not None
+    assert "stopped at max_time 30" in capsys.readouterr().out
 
 
 # ---- the records resume, extend and studies read ---------------------------------------------
