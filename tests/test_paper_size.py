@@ -49,6 +49,9 @@ def test_the_four_tallest_rows_run_at_full_height_with_snapshots(studies):
         assert scene.height == paper.height and scene.gravity_number == paper.gravity_number
         assert scene.wall_velocity == paper.wall_velocity
         assert scene.dump_time and scene.profile_time  # snapshots for ℓ(y), profiles for I(y)
+        # To a precision on the steady profile, not a fixed time; the cap lets the window start
+        # after the floor 0.1 H² and still leave most of the run.
+        assert scene.target_error == 0.1 and scene.max_time >= 4 * 0.1 * scene.height**2
     assert walls["pf-80-a-flows"].time < walls["pf-80-a"].time  # the cheap check first
 
 
