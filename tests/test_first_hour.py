@@ -36,6 +36,8 @@ from lmpgran.commands.estimates import announce, check_ranks, duration
 from lmpgran.commands.simulate import replica
 from lmpgran.errors import InputError, LmpgranWarning
 from lmpgran.scenes import PlaneShear
+from lmpgran.scenes.presets import preset
+from lmpgran.study.cost import run_cost
 from lmpgran.study import cost
 
 
@@ -82,6 +84,18 @@ def test_long_run_is_refused_without_yes(tmp_path, capsys):
         announce(scene, tmp_path / "run", ranks=1, yes=False)
     assert "core-hours" in capsys.readouterr().out
     announce(scene, tmp_path / "run", ranks=1, yes=True)  # allowed with --yes
+
+
+def test_a_run_to_a_precision_is_priced_at_its_first_length_and_at_its_cap(tmp_path, capsys):
+    scene = preset("psg-30-a", target_error=0.1, max_time=4 * preset("psg-30-a").time)
+    first = announce(scene, tmp_path / "run", ranks=1, yes=True)
+    out = capsys.readouterr().out
+    assert first["atom_steps"] == first["atoms"] * scene.steps
+    cap = run_cost(scene, steps=scene.max_steps)
+    assert scene.max_steps == scene.steps_for(scene.max_time) > scene.steps
+    assert f"up to its cap, {cap['core_hours']:.2g} core-hours" in out
+    announce(preset("psg-30-a"), tmp_path / "run", ranks=1, yes=True)
+    assert "cap" not in capsys.readouterr().out  # a fixed-length run has none
 
 
 def test_too_many_ranks_warn_in_one_line(monkeypatch):

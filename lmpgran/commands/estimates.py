@@ -28,14 +28,22 @@ def check_ranks(ranks: int) -> None:
 
 def announce(scene, workdir: Path, *, ranks: int, yes: bool, steps: int | None = None) -> dict:
     """Print the estimated core-hours and wall time of running ``scene`` (or ``steps`` of it),
-    from the speeds of the finished runs beside ``workdir``; refuse over an hour unless ``yes``."""
+    from the speeds of the finished runs beside ``workdir`` (a run to a precision: its first length
+    and its cap); refuse a first length over an hour unless ``yes``."""
     rate, measured = measured_rate(Path(workdir).parent)
     cost = run_cost(scene, ranks=ranks, rate=rate, steps=steps)
     source = (f"the median of {measured} finished run(s) in {Path(workdir).parent}" if measured
               else "the rate measured on the reference machine (docs/hpc.md)")
+    capped = ""
+    if steps is None and scene.max_steps > scene.steps:
+        # A run to a precision stops at its first length or, if the target is not met, runs on
+        # up to its cap: price both.
+        cap = run_cost(scene, ranks=ranks, rate=rate, steps=scene.max_steps)
+        capped = (f"; to its precision target it may run up to its cap, {cap['core_hours']:.2g} "
+                  f"core-hours, about {duration(cap['wall_seconds'])}")
     print(f"estimate: {cost['atom_steps']:.3g} atom-steps, {cost['core_hours']:.2g} core-hours, "
           f"about {duration(cost['wall_seconds'])} on {ranks} rank(s) "
-          f"({rate:.2g} atom-steps/s per core, {source})")
+          f"({rate:.2g} atom-steps/s per core, {source}){capped}")
     check_ranks(ranks)
     if cost["wall_seconds"] > LONG_RUN_SECONDS and not yes:
         raise InputError(f"estimate: this run would take about {duration(cost['wall_seconds'])} "

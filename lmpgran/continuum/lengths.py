@@ -22,14 +22,14 @@ from ..errors import InputError
 from ..stats import statistical_inefficiency
 from .calibrate import DEFAULT_BOUNDS
 from .compare import FLOOR_SIGMAS, measured
-from .models import _cap_distance
+from .models import cap_distance
 
 
 def cluster_length(y, mu, I, k: float = 1.0, d: float = 1.0, walls=None) -> np.ndarray:
     """ℓ(y) = min(k d/√I, cap) on the profile's own strips (``walls`` as the cluster model takes
     them: default both ends of y); the cap where I = 0."""
     y, mu, I = (np.asarray(v, dtype=float) for v in (y, mu, I))
-    cap = _cap_distance(y, y, mu, walls)
+    cap = cap_distance(y, y, mu, walls)
     free = np.divide(k * d, np.sqrt(I), out=np.full_like(I, np.inf), where=I > 0)
     return np.minimum(free, cap)
 
@@ -93,7 +93,7 @@ def fit_cluster_length(lengths: pd.DataFrame, profile: pd.DataFrame, *, walls=No
         raise InputError(f"lengths: need at least 2 strips with a measured ⟨ℓ⟩_w and I resolved at 2σ, got "
                          f"{int(use.sum())}")
     y, I, sI, ell, s_ell = y[use], I[use], sI[use], ell[use], s_ell[use]
-    cap = _cap_distance(y, m.y, m.mu, walls)
+    cap = cap_distance(y, m.y, m.mu, walls)
 
     def model(k):
         free = k * d / np.sqrt(I)

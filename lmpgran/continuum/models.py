@@ -132,7 +132,7 @@ def cluster(y, mu, P, law: LocalRheology = DEFAULT_LAW, d: float = 1.0, rho: flo
     mu_x, P_x = np.interp(x, y, mu), np.interp(x, y, P)
     speed = np.sqrt(P_x / rho) / d
     gamma_l = law.I(mu_x) * speed
-    cap2 = _cap_distance(x, y, mu, walls) ** 2
+    cap2 = cap_distance(x, y, mu, walls) ** 2
     stencil = core.second_difference(x)
     ones = np.ones_like(x)
     scale = max(float(np.max(gamma_l)), np.finfo(float).tiny)
@@ -210,7 +210,7 @@ def _cluster_newton(stencil, gamma_l, speed, d, ell2_of, residual_of, scale, tol
         f"pass I_given")
 
 
-def _cap_distance(x, y, mu, walls) -> np.ndarray:
+def cap_distance(x, y, mu, walls) -> np.ndarray:
     """Distance from each x to the nearest wall or sign change of mu, capped at H."""
     if walls is None:
         walls = (y[0], y[-1])
