@@ -97,6 +97,19 @@ def test_alpha_uses_only_the_points_that_do_not_move_with_the_box():
     assert fit.alpha == pytest.approx(0.5, abs=1e-9) and fit.dof == 3
 
 
+def test_local_slopes_compare_one_box_size_only():
+    # 1000 grains at the two lowest I, 4000 above: a slope across the two sizes would read the
+    # box's cut as physics (the medium report once printed -0.83 between I = 0.001 and 0.002).
+    runs = _runs()
+    mixed = runs[(runs["grains"] == 1000) & (runs["I"] <= 0.001) | (runs["grains"] == 4000) & (runs["I"] > 0.001)]
+    slopes = alpha_from_points(finite_size_points(mixed), mixed).slopes
+    assert [(n, a) for n, a, *_ in slopes] == [(1000, 0.0005)] + [(4000, I) for I in (0.002, 0.005, 0.01, 0.02, 0.05)]
+    # Uncut intervals give the law's α exactly; cut ones give 0 (the cap does not change with I).
+    for grains, low, high, alpha, _ in slopes:
+        cut = 0.8 / high ** 0.5 > 0.44 * math.sqrt(grains)
+        assert alpha == pytest.approx(0.0 if cut else 0.5, abs=1e-9)
+
+
 def test_a_point_run_at_one_size_is_not_used():
     runs = _runs()
     points = finite_size_points(runs[~((runs["I"] == 0.1) & (runs["grains"] == 1000))])

@@ -171,7 +171,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     # The caption's law is fitted on the runs of the table it sits under (not the rheology sweep).
     sweep_fit = fit if rheology is sweep else fit_local(*(sweep[c].to_numpy() for c in ("I", "mu", "mu_err")))
     body += section_fig4(sweep, scaling, sweep_fit)
-    alpha = alpha_from_points(finite_size_points(everything))
+    alpha = alpha_from_points(finite_size_points(everything), everything)
     body += section_alpha(alpha) + section_cluster_sizes(sweep, size_fits, figures)
 
     # Figs. 6-8 and the length scales: flowing runs, one per Table 1 row for the ⟨ξ⟩/⟨ℓ⟩ claim.

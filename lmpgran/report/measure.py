@@ -99,19 +99,24 @@ def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 class AlphaFit(NamedTuple):
-    """α from the points that pass the finite-size rule, and the local slopes of all points."""
+    """α from the points that pass the finite-size rule, and the local slopes at each box size."""
 
     fit: LengthScaling | None
     points: pd.DataFrame
-    slopes: list
+    slopes: list  # (grains, I from, I to, local α, its error)
 
 
-def alpha_from_points(points: pd.DataFrame) -> AlphaFit:
+def alpha_from_points(points: pd.DataFrame, runs: pd.DataFrame | None = None) -> AlphaFit:
     """The weighted power-law fit ⟨ℓ⟩_w = k d/I^α over the used points (its ± inflated by
-    √(χ²/dof) when above 1), and the local slope per interval of I over every point."""
+    √(χ²/dof) when above 1), and the local slope per interval of I between the ``runs`` of one
+    box size (a slope across two sizes would mix the box's cut with the physics)."""
     used = points[points["use"]]
     fit = (fit_length_scaling(used["I"], used["ell"], errors=used["ell_err"]) if len(used) >= 2 else None)
-    slopes = local_slopes(points["I"], points["ell"], points["ell_err"]) if len(points) >= 2 else []
+    slopes = []
+    if runs is not None:
+        for grains, same in runs.groupby("grains", sort=True):
+            if len(same) >= 2:
+                slopes += [(int(grains), *s) for s in local_slopes(same["I"], same["ell_grain"], same["ell_grain_err"])]
     return AlphaFit(fit, points, slopes)
 
 

@@ -123,7 +123,8 @@ def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
 def section_alpha(alpha: AlphaFit) -> list[str]:
     """The finite-size rule for α, its fit, and the local slopes."""
     points = alpha.points.assign(ell=[fmt.estimate(v, e) for v, e in zip(alpha.points["ell"], alpha.points["ell_err"])])
-    slopes = pd.DataFrame([{"I from": a, "I to": b, "local α": fmt.estimate(s, e)} for a, b, s, e in alpha.slopes])
+    slopes = pd.DataFrame([{"grains": n, "I from": a, "I to": b, "local α": fmt.estimate(s, e)}
+                           for n, a, b, s, e in alpha.slopes])
     lines = ["", "## α and the box: which points may enter", "",
              "The paper claims α = 0.5 only \"as long as the cluster size remains smaller than the system "
              "size\". A point enters the fit only if ⟨ℓ⟩_w agrees at 2σ at the two largest sizes run at its I; "
@@ -133,8 +134,9 @@ def section_alpha(alpha: AlphaFit) -> list[str]:
                                                                           "compared": "next size"})), "",
              f"α from the points used: {fit_text(alpha.fit)}."]
     if not slopes.empty:
-        lines += ["", "The local slope −Δln⟨ℓ⟩_w/Δln I between neighbouring I (every point; a curved ⟨ℓ⟩_w(I) "
-                      "shows as slopes that change along I):", "", table(slopes)]
+        lines += ["", "The local slope −Δln⟨ℓ⟩_w/Δln I between neighbouring I run at the same box size "
+                      "(every run, box-limited or not; a curved ⟨ℓ⟩_w(I) shows as slopes that change along I, "
+                      "a box-made cut as slopes that differ between sizes):", "", table(slopes)]
     return lines
 
 
