@@ -149,7 +149,9 @@ def section_calibration(comparisons, fitted=None) -> list[str]:
             rows.append({"law": law_name, "model": model, "parameter": f.parameter, "paper": paper,
                          "fitted": fmt.estimate(f.value, error),
                          "of which the law's": fmt.number(share, 2) if local is not None else "exact",
-                         "verdict": "at the search bound: not resolved" if f.at_bound else judge(f.value, error, paper),
+                         "verdict": "at the search bound: not resolved" if f.at_bound else
+                                    "unresolved: not bounded above (I(y) stops changing with it)"
+                                    if math.isinf(error) else judge(f.value, error, paper),
                          "log_rms at fit": f.log_rms, "strips": f.n_layers, "g": f.inefficiency})
     return ["", "## Calibrating the nonlocal models on these wall runs", "",
             f"A (cooperative) and k in ℓ = k d/√I (cluster), fitted in log space on all {len(profiles)} wall "
