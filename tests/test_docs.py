@@ -40,8 +40,12 @@ def test_every_page_is_built(site):
                  "performance/index", "accuracy/index", *(f"api/{m}/index" for m in
                                         ("lmpgran", "scenes", "stats", "io", "analysis", "continuum"))):
         assert (site / f"{page}.html").exists(), page
-    assert (site / "report-quick" / "figures" / "fig1cd_profiles.png").exists()
-    assert (site / "report-medium" / "figures" / "accuracy_cost_error.png").exists()
+    # Every figure a committed report links is in the site.
+    for report in ("report-quick", "report-medium"):
+        linked = re.findall(r"\(figures/([^)]+\.png)\)", (ROOT / "docs" / report / "report.md").read_text())
+        assert linked, report
+        for name in linked:
+            assert (site / report / "figures" / name).exists(), f"{report}/figures/{name}"
 
 
 def test_api_reference_comes_from_the_docstrings(site):
