@@ -15,7 +15,7 @@ from ..continuum import LocalRheology, calibrate, fit_nonlocal, predict
 from ..continuum.calibrate import law_share_of_error
 from ..continuum import figures as model_figures
 from ..continuum.compare import REGIONS, SCORE_STRAIN
-from ..continuum.lengths import cluster_length, fit_cluster_length
+from ..continuum.lengths import fit_cluster_length
 from ..errors import InputError
 from ..simulate.results import result_of
 from ..stats import estimate, mean_over_runs
@@ -218,10 +218,16 @@ def _k_text(fit) -> str:
     return fmt.estimate(fit.k, fit.k_err)
 
 
+def _capped_length(strips: pd.DataFrame, k: float, alpha: float) -> np.ndarray:
+    """k d/I^α at each strip's I, capped as the cluster model caps it (the cap where I = 0)."""
+    with np.errstate(divide="ignore"):
+        return np.minimum(k / strips["I"].to_numpy(float) ** alpha, strips["cap"].to_numpy(float))
+
+
 def _plane_shear_ratio(strips: pd.DataFrame, scaling) -> tuple[float, float]:
     """Weighted mean of measured ⟨ℓ⟩_w over the plane-shear ⟨ℓ⟩_w = k d/I^α at the strip's I,
     capped as the model caps it, over every strip; with its error."""
-    predicted = np.minimum(scaling.k / strips["I"].to_numpy() ** scaling.alpha, strips["cap"].to_numpy())
+    predicted = _capped_length(strips, scaling.k, scaling.alpha)
     ratio = strips["ell"].to_numpy() / predicted
     weights = (predicted / strips["ell_err"].to_numpy()) ** 2
     return float(np.sum(weights * ratio) / weights.sum()), float(np.sqrt(1 / weights.sum()))
@@ -236,10 +242,9 @@ def _length_figure(label, lengths: dict, fit, scaling, path: Path) -> None:
     ax.plot(strips["cap"], strips["y"], ":", color="0.4", label="cap: distance to wall or μ = 0")
     if not fit.lower_bound:
         ax.plot(strips["model"], strips["y"], "-", color="C3", label=f"min(k d/√I, cap), k = {fit.k:.2f}")
-    ax.plot(cluster_length(strips["y"], np.ones(len(strips)), strips["I"], k=1.0, walls=()).clip(max=strips["cap"]),
-            strips["y"], "--", color="C2", label="the paper's k = 1")
+    ax.plot(_capped_length(strips, 1.0, 0.5), strips["y"], "--", color="C2", label="the paper's k = 1")
     if scaling is not None:
-        ax.plot(np.minimum(scaling.k / strips["I"] ** scaling.alpha, strips["cap"]), strips["y"], "-.", color="C4",
+        ax.plot(_capped_length(strips, scaling.k, scaling.alpha), strips["y"], "-.", color="C4",
                 label=f"plane shear ⟨ℓ⟩_w = {scaling.k:.2f} d/I^{scaling.alpha:.2f}, capped")
     ax.set_xscale("log")
     ax.set_xlabel("cluster length / d")
