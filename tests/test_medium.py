@@ -130,6 +130,17 @@ def test_ranking_claims_from_per_run_log_errors():
     assert row["verdict"] == "disagree" and row["cause"] == CAUSE_TO_MEASURE
 
 
+def test_the_ranking_pools_one_run_per_row_and_names_the_others():
+    # A row's quick and full versions are one row: only the runs given are pooled, and the others
+    # are named in every claim. Three rows, local worse by 0.5, 0.4, 0.6: mean 0.5, n = 3.
+    rows = [("psg-60-a", _comparison(1.0, 0.5, 0.5)), ("psg-30-a", _comparison(0.9, 0.5, 0.5)),
+            ("pf-40-a", _comparison(1.1, 0.5, 0.5))]
+    claims = ranking_claims(rows, {"psg-60-a-quick": "not pooled with psg-60-a, the taller run of row psg-60-a"})
+    near = next(c for c in claims if c.name == "log error local − cooperative, near_wall, paper law")
+    assert near.value == pytest.approx(0.5) and near.note == "3 wall runs, one per row"
+    assert all("psg-60-a-quick: not pooled with psg-60-a" in c.left_out for c in claims)
+
+
 def test_override_is_validated_like_a_study_file(tmp_path):
     full = workflow("full.toml")
     tiny = parse_overrides(["grains=60", "strain=0.05", "transient_strain=0.02", "dump_strain=0.005",

@@ -190,7 +190,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
 
     claims = (rheology_claims(rheology) + alpha_claims(alpha, cutoff_scaling(sweep, size_fits))
               + [xi_ell_claim({label: scales[label] for label, _ in per_row}, {**left_out, **not_pooled})]
-              + ranking_claims(flowing) + cluster_length_claims(inside))
+              + ranking_claims(per_row, {**not_flowing, **not_pooled}) + cluster_length_claims(inside))
     tail = section_scene_needs()
     if accuracy:
         tail += section_accuracy(out / "accuracy", plan.accuracy, figures)

@@ -101,9 +101,13 @@ def fit_text(fit) -> str:
 
 
 def section_fig4(sweep: pd.DataFrame, scaling: dict, fit) -> list[str]:
-    shown = sweep[["I", "I_err", "mu", "mu_err", "phi", "phi_err", "ell_grain", "ell_grain_err", "ell_cluster",
+    # I is set by the shear rate and the barostat: measured to a tiny error, printed to 3 digits.
+    shown = sweep[["mu", "mu_err", "phi", "phi_err", "ell_grain", "ell_grain_err", "ell_cluster",
                    "ell_cluster_err", "snapshots", "grains"]]
+    shown.insert(0, "I", [fmt.number(i, 3) for i in sweep["I"]])
+    spread = float((sweep["I_err"] / sweep["I"]).max())
     return ["", "## μ(I), φ(I) and the cluster sizes (Fig. 4)", "", table(shown), "",
+            f"I to 3 significant digits: its measured error is at most {100 * spread:.2g} % of I in these runs.", "",
             f"Local law fitted on the {len(sweep)} runs of this table ({', '.join(map(str, sorted(set(sweep['grains']))))} "
             f"grains): μ0 = {fmt.estimate(fit.mu0, fit.mu0_err)}, b = {fmt.estimate(fit.b, fit.b_err)}.", "",
             f"⟨ℓ⟩ = k d/I^α over every run of this table: weighted by grains, α = {fit_text(scaling['grain'])}; "

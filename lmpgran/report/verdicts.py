@@ -112,11 +112,14 @@ def verdicts(claims: list[Claim], causes: dict[str, str] | None = None) -> pd.Da
     return pd.DataFrame(rows)
 
 
-def ranking_claims(comparisons) -> list[Claim]:
+def ranking_claims(comparisons, not_pooled: dict[str, str] | None = None) -> list[Claim]:
     """The paper's ranking of the models (Sect. 4: both nonlocal models beat the local law, and the
     cluster model's errors are similar in magnitude to the cooperative one's), per region and
     per law, as the mean over wall runs of the differences of their log errors. "Similar" is an
-    equivalence within ±:data:`SIMILAR_LOG_ERROR_DEX` dex."""
+    equivalence within ±:data:`SIMILAR_LOG_ERROR_DEX` dex. ``comparisons`` are the runs pooled
+    (one per Table 1 row: a row's quick and full versions are one row, not two samples);
+    ``not_pooled`` names the runs left out and why, in every claim's left-out column."""
+    not_pooled = not_pooled or {}
     claims = []
     if not comparisons:
         return claims
@@ -135,11 +138,12 @@ def ranking_claims(comparisons) -> list[Claim]:
                 used = [label for label, v in diffs.items() if np.isfinite(v)]
                 mean = mean_over_runs([diffs[label] for label in used])
                 missing = [label for label in diffs if label not in used]
+                left = ([", ".join(missing) + ": no scored strip in this region"] if missing else []) \
+                    + [f"{label}: {why}" for label, why in not_pooled.items()]
                 claims.append(Claim(f"log error {name}, {region}, {law} law", mean.mean, mean.error, 0.0,
-                                    relation, f"{len(used)} wall runs",
+                                    relation, f"{len(used)} wall runs, one per row",
                                     margin=SIMILAR_LOG_ERROR_DEX if relation == "≈" else 0.0,
-                                    left_out=(", ".join(missing) + ": no scored strip in this region")
-                                    if missing else ""))
+                                    left_out="; ".join(left)))
     return claims
 
 
@@ -175,7 +179,7 @@ def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
             "exceed the paper's value by 2σ. '≈' (an equivalence with the margin stated): agree when ours "
             "± 2σ lies within the margin, disagree when wholly outside it. 'unresolved': neither, no "
             "error bar, fewer than 3 runs for an error bar over runs, or a fit with no degrees of "
-            "freedom. Ranking rows are means over the wall runs of the difference of two models' log "
-            "errors in one region (runs as independent samples, a t interval; lmpgran.stats). A "
+            "freedom. Ranking rows are means over the flowing wall runs, one per Table 1 row (its "
+            "tallest run), of the difference of two models' log errors in one region (runs as independent samples, a t interval; lmpgran.stats). A "
             "disagreement's cause comes from `causes.toml` in this directory once measured.", "",
             table(verdicts(claims, causes))]
