@@ -15,6 +15,7 @@ from lmpgran.errors import InputError
 from lmpgran.scenes.presets import TABLE_1, preset
 from lmpgran.report import (CAUSE_TO_MEASURE, MEDIUM, Claim, case_of, judge, plan_estimate,
                                ranking_claims, verdicts, workflow)
+from lmpgran.report.verdicts import summary
 from lmpgran.study import load_study
 from lmpgran.study.points import parse_overrides
 from lmpgran.study.schedulers import BatchOptions, render
@@ -139,6 +140,11 @@ def test_the_ranking_pools_one_run_per_row_and_names_the_others():
     near = next(c for c in claims if c.name == "log error local − cooperative, near_wall, paper law")
     assert near.value == pytest.approx(0.5) and near.note == "3 wall runs, one per row"
     assert all("psg-60-a-quick: not pooled with psg-60-a" in c.left_out for c in claims)
+    # Next to the walls the model caps ℓ at the wall distance: cluster = local there by construction.
+    capped = next(c for c in claims if c.name == "log error local − cluster, near_wall, paper law")
+    assert capped.verdict == "not testable" and "by construction" in capped.untestable
+    assert [c.verdict for c in claims].count("not testable") == 1
+    assert summary(claims).startswith("Of the paper's 8 claims checked here") and "1 more row is not testable" in summary(claims)
 
 
 def test_override_is_validated_like_a_study_file(tmp_path):

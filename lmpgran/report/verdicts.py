@@ -25,6 +25,11 @@ RELATIONS = ("=", ">", "≈")
 SIGMAS = 2.0
 #: "Similar in magnitude" for two models' log errors (Sect. 4): within ±0.1 dex of each other.
 SIMILAR_LOG_ERROR_DEX = 0.1
+#: Ranking claims that the cluster model decides by construction, by (pair, region), and why.
+BY_CONSTRUCTION = {("local − cluster", "near_wall"):
+                   "within a distance z of a wall the model caps ℓ at z, so next to the walls the cluster model is "
+                   "the local law by construction (their difference is the row's value, at any H): whether "
+                   "clusters beat local there is not a question this model can answer"}
 #: What a disagreement's cause slot says until the cause is measured (DIR/causes.toml fills it).
 CAUSE_TO_MEASURE = "to be measured: size, range, definition or physics"
 
@@ -84,9 +89,14 @@ class Claim:
     margin: float = 0.0
     dof: int | None = None
     left_out: str = ""
+    #: Why the model makes the claim true or false by construction (then the verdict is "not
+    #: testable", whatever the measurement says); empty for a claim the runs can decide.
+    untestable: str = ""
 
     @property
     def verdict(self) -> str:
+        if self.untestable:
+            return "not testable"
         return judge(self.value, self.error, self.paper, self.relation, margin=self.margin, dof=self.dof)
 
     @property
@@ -107,7 +117,7 @@ def verdicts(claims: list[Claim], causes: dict[str, str] | None = None) -> pd.Da
         verdict = c.verdict
         rows.append({"claim": c.name, "ours": fmt.estimate(c.value, c.error), "paper": c.stated,
                      "z": round(z_score(c.value, c.error, c.paper), 2), "verdict": verdict,
-                     "cause": causes.get(c.name, CAUSE_TO_MEASURE) if verdict == "disagree" else "",
+                     "cause": causes.get(c.name, CAUSE_TO_MEASURE) if verdict == "disagree" else c.untestable,
                      "rests on": c.note, "left out": c.left_out})
     return pd.DataFrame(rows)
 
@@ -143,7 +153,8 @@ def ranking_claims(comparisons, not_pooled: dict[str, str] | None = None) -> lis
                 claims.append(Claim(f"log error {name}, {region}, {law} law", mean.mean, mean.error, 0.0,
                                     relation, f"{len(used)} wall runs, one per row",
                                     margin=SIMILAR_LOG_ERROR_DEX if relation == "≈" else 0.0,
-                                    left_out="; ".join(left)))
+                                    left_out="; ".join(left),
+                                    untestable=BY_CONSTRUCTION.get((name, region), "")))
     return claims
 
 
@@ -161,14 +172,18 @@ def read_causes(out: Path) -> dict[str, str]:
 
 def summary(claims: list[Claim]) -> str:
     """One paragraph: how many claims agree, disagree and stay unresolved, and which."""
-    by = {"agree": [], "disagree": [], "unresolved": []}
+    by = {"agree": [], "disagree": [], "unresolved": [], "not testable": []}
     for c in claims:
         by[c.verdict].append(c.name)
     head = [c for c in claims if not c.name.startswith("log error")]
     named = "; ".join(f"{c.name}: {c.verdict} ({fmt.estimate(c.value, c.error)} against {c.stated})" for c in head)
-    return (f"Of the paper's {len(claims)} claims checked here, {len(by['agree'])} agree, "
+    tested = len(claims) - len(by["not testable"])
+    n = len(by["not testable"])
+    untested = (f" {n} more {'rows are' if n > 1 else 'row is'} not testable: the model decides "
+                f"{'them' if n > 1 else 'it'} by construction (the cause column says how)." if n else "")
+    return (f"Of the paper's {tested} claims checked here, {len(by['agree'])} agree, "
             f"{len(by['disagree'])} disagree and {len(by['unresolved'])} are unresolved at 2σ of our "
-            f"error bars. {named}. The model ranking rows follow in the table; every row names the "
+            f"error bars.{untested} {named}. The model ranking rows follow in the table; every row names the "
             "runs or points it rests on and those left out.")
 
 
@@ -179,7 +194,8 @@ def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
             "exceed the paper's value by 2σ. '≈' (an equivalence with the margin stated): agree when ours "
             "± 2σ lies within the margin, disagree when wholly outside it. 'unresolved': neither, no "
             "error bar, fewer than 3 runs for an error bar over runs, or a fit with no degrees of "
-            "freedom. Ranking rows are means over the flowing wall runs, one per Table 1 row (its "
-            "tallest run), of the difference of two models' log errors in one region (runs as independent samples, a t interval; lmpgran.stats). A "
-            "disagreement's cause comes from `causes.toml` in this directory once measured.", "",
+            "freedom. 'not testable': the model decides the row by construction. Ranking rows are means "
+            "over the flowing wall runs, one per Table 1 row (its tallest run), of the difference of two "
+            "models' log errors in one region (runs as independent samples, a t interval; lmpgran.stats). "
+            "A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
             table(verdicts(claims, causes))]
