@@ -6,6 +6,7 @@ import pytest
 
 from lmpgran.report import Plan, reproduce
 from lmpgran.report.machinery import scene_needs
+from lmpgran.study import load_study
 
 pytestmark = pytest.mark.lammps
 
@@ -61,6 +62,12 @@ def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow
         assert (report.parent / "figures" / "ell_y_psg-dump.png").stat().st_size > 10_000
     else:
         assert "psg-dump: does not flow" in text
+    # One of the two studies alone, built in the same directory, counts only its own runs (its jobs
+    # and its Fig. 1 run), not the other study's that share the directory.
+    alone = reproduce(tmp_path / "out", plan=TINY, workers=2, accuracy=False, progress=False).read_text()
+    own = len(load_study(Path(TINY.studies[0]), root=tmp_path / "out" / "study" / "tiny_reproduce").jobs) + 1
+    pooled = own + len(load_study(Path(POOLED.studies[1]), root=tmp_path / "out" / "study" / "tiny_pooled").jobs)
+    assert f"the {own} runs behind this report" in alone and f"the {pooled} runs behind this report" in text
 
 
 def test_each_scene_lists_only_what_it_needs():

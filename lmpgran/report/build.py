@@ -25,7 +25,7 @@ from ..study import run_complete
 from .machinery import describe_cost, run_cost, section_accuracy, section_provenance, section_scene_needs
 from .measure import AlphaFit, alpha_from_points, cutoff_scaling, finite_size_points, plane_shear_clusters, \
     wall_comparisons
-from .plans import PAPER, PAPER_I_RANGE, QUICK, Plan, case_of, plan_studies, profile_run, run_studies
+from .plans import PAPER, PAPER_I_RANGE, PROFILE_RUN, QUICK, Plan, case_of, plan_studies, profile_run, run_studies
 from .shear import (section_alpha, section_cluster_sizes, section_contacts, section_fig1, section_fig2,
                     section_fig4, section_finite_size, section_rheology)
 from .verdicts import Claim, ranking_claims, read_causes, section_verdicts
@@ -194,8 +194,12 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     tail = section_scene_needs()
     if accuracy:
         tail += section_accuracy(out / "accuracy", plan.accuracy, figures)
-    # This directory's runs, and the study's wherever its jobs live (a submission's root).
-    paths = {p.resolve() for p in [*out.rglob(RUN_RECORD), *(job.rundir.record_file for job in jobs_done)]}
+    # The plan's own runs only: its studies' jobs (wherever they live), the separate Fig. 1 run and
+    # the speed-against-error runs; never another plan's jobs that share this directory.
+    own = [job.rundir.record_file for job in jobs_done]
+    own += [out / PROFILE_RUN / RUN_RECORD] if plan.profile_case is None else []
+    own += list((out / "accuracy").rglob(RUN_RECORD)) if accuracy else []
+    paths = {p.resolve() for p in own if p.is_file()}
     records = [json.loads(p.read_text()) for p in paths]
     cost = run_cost(records)
     tail += ["", f"Cost: {describe_cost(cost)}; this report took {time.perf_counter() - started:.0f} s to build, "

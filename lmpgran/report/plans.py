@@ -113,9 +113,13 @@ def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: boo
     return studies
 
 
+#: The run directory of Fig. 1 under a report's output, when no case of the plan gives it.
+PROFILE_RUN = "fig1-run"
+
+
 def profile_run(plan: Plan, out: Path, *, progress: bool):
     """Fig. 1: plane shear at I = 0.01 with stress strips and snapshots."""
     strain = plan.profile_strain
     scene = PlaneShear(grains=plan.profile_grains, inertial_number=0.01, strain=strain,
                        profile_strain=strain / 12, dump_strain=strain / 30, checkpoint_strain=strain / 3)
-    return run(scene, Path(out) / "fig1-run", resume=True, progress=progress)
+    return run(scene, Path(out) / PROFILE_RUN, resume=True, progress=progress)
