@@ -50,9 +50,10 @@ def check_clean(out: Path, allow_dirty: bool, checkout: Path = CHECKOUT) -> dict
 
 
 def _where(root: Path, out: Path) -> str:
-    """Where a study's jobs are, as the report says it: relative to the report, never absolute."""
+    """Where a study's jobs are, as the report says it: relative to the report, never absolute
+    (and through a symbolic link, if ``out/study/<name>`` is one to the runs of another directory)."""
     try:
-        return f"jobs in `{Path(root).resolve().relative_to(Path(out).resolve())}/jobs`"
+        return f"jobs in `{Path(root).absolute().relative_to(Path(out).absolute())}/jobs`"
     except ValueError:
         return "jobs in the study's own root"
 
