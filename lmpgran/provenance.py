@@ -86,6 +86,13 @@ def commit_from_version(version: str | None) -> dict:
     return {"commit": found["commit"], "dirty": found["date"] is not None}
 
 
+def version_matches(version: str | None, commit: str | None) -> bool:
+    """Whether a setuptools-scm ``version`` names ``commit`` (an editable install keeps the version
+    of the commit it was installed at, whatever the checkout holds later)."""
+    built = commit_from_version(version)["commit"]
+    return bool(built and commit and commit.startswith(built))
+
+
 def _built_state() -> dict:
     """The commit an installed copy was built from: ``_version.py``, else its version string."""
     try:  # written at build time by setuptools-scm; absent in a bare source tree

@@ -92,3 +92,13 @@ def test_info_json_prints_the_record():
     assert set(found["libraries"]) == {"numpy", "scipy", "MDAnalysis", "pandas", "pymbar"}
     stamp = datetime.fromisoformat(found["timestamp"])
     assert abs(datetime.now(timezone.utc) - stamp) < timedelta(minutes=5)
+
+
+def test_a_version_names_its_commit_only_when_it_was_built_from_it():
+    from lmpgran.provenance import version_matches
+
+    commit = "1a2b3c4d5e6f7a8b9c0d1e2f3a4b5c6d7e8f9a0b"
+    assert version_matches("0.1.1.dev3+g1a2b3c4", commit)
+    assert version_matches("0.1.1.dev3+g1a2b3c4.d20261222", commit)  # built dirty, same commit
+    assert not version_matches("0.1.1.dev3+gccd9d3a", commit)  # an editable install made earlier
+    assert not version_matches("0.1.1", commit) and not version_matches("0.1.1.dev3+g1a2b3c4", None)

@@ -18,7 +18,7 @@ from ..analysis.clusters import fit_length_scaling, fit_size_distribution
 from ..continuum import fit_local
 from ..continuum.rheology import fit_rheology, select_rheology
 from ..errors import InputError
-from ..provenance import __version__, git_state
+from ..provenance import __version__, git_state, version_matches
 from ..rundir import RUN_RECORD, write_text
 from ..simulate.results import result_of
 from ..study import run_complete
@@ -56,6 +56,12 @@ def _where(root: Path, out: Path) -> str:
         return f"jobs in `{Path(root).absolute().relative_to(Path(out).absolute())}/jobs`"
     except ValueError:
         return "jobs in the study's own root"
+
+
+def _version_at(state: dict) -> str:
+    """The installed version, with a space, when it was built from the checkout's commit; else
+    nothing (an editable install keeps the version of the commit it was installed at)."""
+    return f"{__version__} " if version_matches(__version__, state["commit"]) else ""
 
 
 def rheology_claims(rheology: pd.DataFrame) -> list[Claim]:
@@ -208,7 +214,7 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     tail += section_provenance(records)
     commit = (state["commit"] or "no commit")[:12] + (" (dirty)" if state["dirty"] else "")
     head = [f"# lmpgran reproduction of Kharel & Rognon ({plan.name})", "",
-            f"lmpgran {__version__} at commit {commit}. Every number below was measured from the runs of "
+            f"lmpgran {_version_at(state)}at commit {commit}. Every number below was measured from the runs of "
             + ", ".join(f"study {s.name} ({_where(s.root, out)})" for s in studies)
             + f"; {describe_cost(cost)}."]
     lines = head + section_verdicts(claims, read_causes(out)) + body + tail

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..provenance import environment
+from ..provenance import environment, version_matches
 from ..scenes import PlaneShear
 from ..scenes.presets import preset
 from ..simulate.decks import render_deck
@@ -115,12 +115,16 @@ def section_provenance(records: list[dict]) -> list[str]:
     made = pd.DataFrame([provenance_columns(r) for r in records])
     if made.empty:
         return []
+    # A version that names another commit than the run's is an editable install's: say so.
+    made["lmpgran_version"] = [v if version_matches(v, c) else "editable install"
+                               for v, c in zip(made["lmpgran_version"], made["commit"])]
     made["commit"] = made["commit"].fillna("unknown").str[:12]
     made["dirty"] = made["dirty"].map({True: "yes", False: "no"}).fillna("unknown")
     made["core_hours"] = made["core_seconds"].fillna(0) / 3600
     groups = made.groupby(["lmpgran_version", "commit", "dirty", "lammps_version"], dropna=False)
     summed = groups.agg(runs=("core_hours", "size"), core_hours=("core_hours", "sum")).reset_index()
     here = environment()
+    mine, commit = here["lmpgran"]["version"], here["lmpgran"]["commit"]
     libraries = ", ".join(f"{name} {version}" for name, version in here["libraries"].items())
     return ["", "## Provenance", "",
             "Every run above was made by one of these lmpgran commits (\"dirty\": with uncommitted "
@@ -128,6 +132,7 @@ def section_provenance(records: list[dict]) -> list[str]:
             "(`provenance`: versions, host, command line, packing key, seeds, executions).", "",
             table(summed.rename(columns={"lmpgran_version": "lmpgran", "lammps_version": "LAMMPS",
                                          "core_hours": "core-hours"})), "",
-            f"This report: lmpgran {here['lmpgran']['version']} at {here['lmpgran']['commit'] or 'no commit'}"
+            f"This report: lmpgran {mine if version_matches(mine, commit) else '(editable install)'} at "
+            f"{commit or 'no commit'}"
             f"{' (dirty)' if here['lmpgran']['dirty'] else ''}, Python {here['python']}, {libraries}, "
             f"on {here['host']['name']} at {here['timestamp']}."]
