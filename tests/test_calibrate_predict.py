@@ -163,3 +163,13 @@ def test_a_fit_at_a_bound_is_flagged_in_the_prediction():
     assert note in prediction._repr_html_() and note in repr(prediction) and note in repr(cal)
     assert "k = " in prediction._repr_html_()  # k is shown as a value
     assert (prediction.table()["cooperative"] > 0.01).all()  # scored at the bound, and it shows
+
+
+def test_a_k_that_no_profile_depends_on_says_its_error_is_unbounded():
+    """Calibrated on pf-80-a alone, where ℓ is capped by the walls and the centre at every y, I(y)
+    does not depend on k: the calibration says so in words, not as '± inf'."""
+    _, held = manufactured(cluster)
+    cal = calibrate(plane_shear(), {"pf-80-a": held["pf-80-a"]}, walls=WALLS)
+    assert np.isinf(cal.errors["k"])
+    assert "its error not bounded above" in cal.parameter_text("cluster") and "inf" not in cal.parameter_text("cluster")
+    assert "cooperative" not in cal.notes()  # A is fitted to a finite error bar

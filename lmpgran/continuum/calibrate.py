@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -177,13 +178,17 @@ class Calibration:
 
     def notes(self) -> dict[str, str]:
         """model -> what its fitted parameter is when it is a bound, e.g. ``"A at its upper
-        bound 10: a bound, not a value"``; models fitted inside their bounds are left out."""
+        bound 10: a bound, not a value"``, or when its error bar is unbounded above; models
+        fitted to a finite error bar inside their bounds are left out."""
         out = {}
         for model, fit in self.fits.items():
             if fit.at_bound:
                 low, high = self.bounds[model]
                 side = "lower" if abs(fit.value - low) <= abs(fit.value - high) else "upper"
                 out[model] = f"{fit.parameter} at its {side} bound {fit.value:g}: a bound, not a value"
+            elif math.isinf(self.errors[fit.parameter]):  # the profile stops changing with it
+                out[model] = (f"{fit.parameter} = {fmt.number(fit.value, 3)}, its error not bounded above "
+                              "(I(y) stops changing with it)")
         return out
 
     def parameter_text(self, model: str) -> str:
