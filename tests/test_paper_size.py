@@ -1,5 +1,5 @@
 """The paper-size reproduction (issue 24), checked without running it: paper_size.toml pooled
-with medium.toml gives three box sizes at each I of the alpha check, changes nothing but the
+with medium.toml gives three box sizes at each I of the alpha check (four at I = 2e-3), changes nothing but the
 size between them, runs the four tallest Table 1 rows at full height with snapshots, and pins
 its numerics."""
 from __future__ import annotations
@@ -26,10 +26,12 @@ def _plane_shear(studies, cases):
 
 
 def test_each_alpha_point_has_three_box_sizes(studies):
+    """1000, 4000 and 10 000 grains at each I; at I = 2e-3, where ⟨ℓ⟩_w still grew from 4000 to
+    10 000 grains, a fourth size of 16 000."""
     runs = _plane_shear(studies, {PAPER_SIZE.rheology_case, *PAPER_SIZE.cluster_cases})
     for I in ALPHA_I:
         sizes = sorted(job.scene.grains for job in runs if job.scene.inertial_number == pytest.approx(I))
-        assert sizes == [1000, 4000, 10_000], I
+        assert sizes == [1000, 4000, 10_000] + ([16_000] if I == 2e-3 else []), I
 
 
 def test_the_largest_boxes_differ_from_the_medium_ones_only_in_size(studies):
