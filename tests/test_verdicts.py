@@ -16,7 +16,8 @@ from lmpgran.analysis.clusters import cluster_table, fit_length_scaling, local_s
 from lmpgran.continuum.models import cooperative
 from lmpgran.errors import InputError
 from lmpgran.report import Claim, judge, verdicts
-from lmpgran.report.measure import alpha_from_points, finite_size_points
+from lmpgran import fmt
+from lmpgran.report.measure import alpha_from_points, box_exponent, finite_size_points
 from lmpgran.stats import estimate, mean_over_runs
 
 
@@ -93,6 +94,15 @@ def test_alpha_uses_only_the_points_that_do_not_move_with_the_box():
     # k/I^0.5 > 0.44·√1000 = 13.9 below I ≈ 0.0033: those points move with the box.
     assert list(points["use"]) == [False, False, False, True, True, True, True, True]
     assert all(points[~points["use"]]["status"].str.startswith("lower bound"))
+    # The box exponent d ln⟨ℓ⟩_w / d ln L: 1 where the box (side ∝ √N) cuts the length at both sizes
+    # (the lowest I), 0 where it cuts neither, in between where it cuts the smaller box only; its
+    # error bar is the two 2 % errors over the lever ln(L2/L1) = ln 2.
+    error = math.hypot(0.02, 0.02) / math.log(2)
+    small, large = (runs[runs["grains"] == n].set_index("I")["ell_grain"] for n in (1000, 4000))
+    expected = [fmt.estimate(math.log(large[I] / small[I]) / math.log(2), error) for I in small.index]
+    assert list(points["box_exponent"]) == expected
+    assert expected[0] == fmt.estimate(1.0, error) and expected[-1] == fmt.estimate(0.0, error)
+    assert box_exponent(10.0, 0.5, 4000, 10.0, 0.5, 16000) == pytest.approx((0.0, math.hypot(0.05, 0.05) / math.log(2)))
     fit = alpha_from_points(points).fit
     assert fit.alpha == pytest.approx(0.5, abs=1e-9) and fit.dof == 3
 

@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from .. import fmt
 from ..analysis.cluster_strips import REFERENCES, ClusterLengthProfile
 from ..analysis.clusters import JammedClusters, LengthScaling, fit_length_scaling, local_slopes
 from ..analysis.contacts import ContactNetwork
@@ -70,6 +71,17 @@ def state_points(runs: pd.DataFrame) -> list[list[pd.Series]]:
     return [sorted(group, key=lambda r: r["grains"]) for group in groups]
 
 
+def box_exponent(ell_small: float, err_small: float, grains_small: int, ell_large: float, err_large: float,
+                 grains_large: int) -> tuple[float, float]:
+    """β = d ln⟨ℓ⟩_w / d ln L between two box sizes (L ∝ √grains at one φ), with its error bar
+    (first order in the two relative errors). A length the box sets grows as L (β = 1); one it
+    does not set stays (β = 0). Its error bar says how strongly two sizes that agree rule the
+    box out: the shorter the lever ln(L2/L1), the weaker."""
+    lever = 0.5 * math.log(grains_large / grains_small)
+    beta = math.log(ell_large / ell_small) / lever
+    return beta, math.hypot(err_small / ell_small, err_large / ell_large) / lever
+
+
 def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
     """⟨ℓ⟩_w per inertial number at the largest size run, and whether it may enter α.
 
@@ -91,7 +103,10 @@ def finite_size_points(runs: pd.DataFrame) -> pd.DataFrame:
             diff = large["ell_grain"] - other["ell_grain"]
             err = math.hypot(large["ell_grain_err"], other["ell_grain_err"])
             verdict = judge(diff, err, 0.0)
-            row.update(compared=f"{int(other['grains'])} grains: {other['ell_grain']:.3g}", use=verdict == "agree",
+            beta, beta_err = box_exponent(other["ell_grain"], other["ell_grain_err"], other["grains"],
+                                          large["ell_grain"], large["ell_grain_err"], large["grains"])
+            row.update(compared=f"{int(other['grains'])} grains: {other['ell_grain']:.3g}",
+                       box_exponent=fmt.estimate(beta, beta_err), use=verdict == "agree",
                        status="used" if verdict == "agree" else
                        f"lower bound: moves with box size ({verdict} at 2σ)")
         rows.append(row)

@@ -133,9 +133,13 @@ def section_alpha(alpha: AlphaFit) -> list[str]:
              "The paper claims α = 0.5 only \"as long as the cluster size remains smaller than the system "
              "size\". A point enters the fit only if ⟨ℓ⟩_w agrees at 2σ at the two largest sizes run at its I; "
              "otherwise it is a lower bound of the unbounded system's ⟨ℓ⟩_w, and a point run at one size is "
-             "not checked. The weighted fit's ± is inflated by √(χ²/dof) when that exceeds 1.", "",
+             "not checked. The weighted fit's ± is inflated by √(χ²/dof) when that exceeds 1. The box "
+             "exponent β = Δln⟨ℓ⟩_w/Δln L between the two sizes (L ∝ √grains) says how strongly an agreement "
+             "rules the box out: a length the box sets grows as L (β = 1), a free one does not (β = 0), and "
+             "two sizes close together give β a wide error bar.", "",
              table(points.drop(columns=["ell_err", "use"]).rename(columns={"ell": "⟨ℓ⟩_w (largest size)",
-                                                                          "compared": "next size"})), "",
+                                                                          "compared": "next size",
+                                                                          "box_exponent": "box exponent β"})), "",
              f"α from the points used: {fit_text(alpha.fit)}."]
     if not slopes.empty:
         lines += ["", "The local slope −Δln⟨ℓ⟩_w/Δln I between neighbouring I run at the same box size "
