@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+from matplotlib.ticker import NullFormatter
 import numpy as np
 import pandas as pd
 
@@ -233,20 +234,31 @@ def _plane_shear_ratio(strips: pd.DataFrame, scaling) -> tuple[float, float]:
     return float(np.sum(weights * ratio) / weights.sum()), float(np.sqrt(1 / weights.sum()))
 
 
-def _length_figure(label, lengths: dict, fit, scaling, path: Path) -> None:
+def _length_figure(label, lengths: dict, fits: dict, scaling, path: Path) -> None:
+    """Measured ⟨ℓ⟩_w(y) per jamming reference, each with its own fitted min(k d/√I, cap) in its
+    colour, beside the cap, the paper's k = 1 and the plane-shear law at the local I."""
     fig, ax = plt.subplots(figsize=(5.5, 4.5), constrained_layout=True)
-    for (reference, found), marker in zip(lengths.items(), "os"):
+    strips = None
+    for (reference, found), marker, colour in zip(lengths.items(), "os", ("C0", "C1")):
         ax.errorbar(found["ell_w"], found["y"], xerr=found["ell_w_err"], fmt=marker, ms=3, capsize=1.5,
-                    label=f"measured ⟨ℓ⟩_w ({reference} mean speed)")
-    strips = fit.strips
+                    color=colour, label=f"measured ⟨ℓ⟩_w ({reference} mean speed)")
+        fit = fits.get(reference)
+        if isinstance(fit, str):  # not fitted: said in the table
+            continue
+        strips = fit.strips
+        if not fit.lower_bound:
+            ax.plot(strips["model"], strips["y"], "-", color=colour, lw=1.2,
+                    label=f"min(k d/√I, cap) fitted on it, k = {fit.k:.2f}")
     ax.plot(strips["cap"], strips["y"], ":", color="0.4", label="cap: distance to wall or μ = 0")
-    if not fit.lower_bound:
-        ax.plot(strips["model"], strips["y"], "-", color="C3", label=f"min(k d/√I, cap), k = {fit.k:.2f}")
     ax.plot(_capped_length(strips, 1.0, 0.5), strips["y"], "--", color="C2", label="the paper's k = 1")
     if scaling is not None:
         ax.plot(_capped_length(strips, scaling.k, scaling.alpha), strips["y"], "-.", color="C4",
                 label=f"plane shear ⟨ℓ⟩_w = {scaling.k:.2f} d/I^{scaling.alpha:.2f}, capped")
     ax.set_xscale("log")
+    low, high = ax.get_xlim()  # plain 1-2-5 labels: a log axis over a decade or so has one or none
+    ticks = [t * 10.0**e for e in range(-1, 4) for t in (1, 2, 5) if low <= t * 10.0**e <= high]
+    ax.set_xticks(ticks, labels=[f"{t:g}" for t in ticks])
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("cluster length / d")
     ax.set_ylabel("y / d")
     ax.set_title(label, loc="left")
@@ -294,9 +306,8 @@ def section_cluster_lengths(measured: dict, scaling, figures: Path) -> list[str]
         return lines + ["", "No flowing wall run here wrote snapshots (dump_time), so ℓ(y) is not measured."]
     rows = []
     for label, (lengths, fits) in measured.items():
-        good = fits.get("global")
-        if not isinstance(good, str):
-            _length_figure(label, lengths, good, scaling, figures / f"ell_y_{label}.png")
+        if not all(isinstance(fit, str) for fit in fits.values()):
+            _length_figure(label, lengths, fits, scaling, figures / f"ell_y_{label}.png")
         for reference, fit in fits.items():
             if isinstance(fit, str):
                 rows.append({"run": label, "reference": reference, "k": f"not fitted: {fit}"})
@@ -310,7 +321,7 @@ def section_cluster_lengths(measured: dict, scaling, figures: Path) -> list[str]
                          "measured/plane shear": fmt.estimate(*ratio)})
     lines += ["", table(pd.DataFrame(rows))]
     lines += [f"![ℓ(y) {label}](figures/ell_y_{label}.png)" for label, (_, fits) in measured.items()
-              if not isinstance(fits.get("global"), str)]
+              if not all(isinstance(fit, str) for fit in fits.values())]
     return lines
 
 
