@@ -199,13 +199,14 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
               + [xi_ell_claim({label: scales[label] for label, _ in per_row}, {**left_out, **not_pooled})]
               + ranking_claims(per_row, {**not_flowing, **not_pooled}) + cluster_length_claims(inside))
     tail = section_scene_needs()
+    accuracy_dir = out / "accuracy"
     if accuracy:
-        tail += section_accuracy(out / "accuracy", plan.accuracy, figures)
+        tail += section_accuracy(accuracy_dir, plan.accuracy, figures)
     # The plan's own runs only: its studies' jobs (wherever they live), the separate Fig. 1 run and
     # the speed-against-error runs; never another plan's jobs that share this directory.
     own = [job.rundir.record_file for job in jobs_done]
     own += [out / PROFILE_RUN / RUN_RECORD] if plan.profile_case is None else []
-    own += list((out / "accuracy").rglob(RUN_RECORD)) if accuracy else []
+    own += list(accuracy_dir.rglob(RUN_RECORD)) if accuracy else []
     paths = {p.resolve() for p in own if p.is_file()}
     records = [json.loads(p.read_text()) for p in paths]
     cost = run_cost(records)

@@ -177,8 +177,8 @@ def summary(claims: list[Claim]) -> str:
         by[c.verdict].append(c.name)
     head = [c for c in claims if not c.name.startswith("log error")]
     named = "; ".join(f"{c.name}: {c.verdict} ({fmt.estimate(c.value, c.error)} against {c.stated})" for c in head)
-    tested = len(claims) - len(by["not testable"])
     n = len(by["not testable"])
+    tested = len(claims) - n
     untested = (f" {n} more {'rows are' if n > 1 else 'row is'} not testable: the model decides "
                 f"{'them' if n > 1 else 'it'} by construction (the cause column says how)." if n else "")
     return (f"Of the paper's {tested} claims checked here, {len(by['agree'])} agree, "
