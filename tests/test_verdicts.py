@@ -293,3 +293,24 @@ def test_refuse_unfinished_names_the_runs(tmp_path):
     study = load_study(Path(__file__).resolve().parent.parent / "workflows" / "quick.toml", tmp_path)
     with pytest.raises(InputError, match=r"^reproduce: 6 run\(s\) of the plan are not finished \(quick/.* and 1 more\)"):
         refuse_unfinished([study])
+
+
+def test_the_cluster_length_claims_are_made_for_each_jamming_threshold():
+    # Inside a wall flow the paper's threshold (the whole layer's mean relative speed) and the
+    # strip's own mean give different lengths: each gets its k and its cap claim; a reference
+    # that could not be fitted is said in words and makes no claim.
+    from types import SimpleNamespace
+
+    from lmpgran.report.walls import cluster_length_claims
+
+    def fit(k, cap):
+        return SimpleNamespace(k=k, k_err=0.05, lower_bound=False, n_capped=3, cap_ratio=cap, cap_ratio_err=0.02)
+
+    measured = {"psg-60-a": (None, {"global": fit(0.23, 5.0), "strip": fit(0.69, 1.0)}),
+                "pf-80-a": (None, {"global": "too few strips", "strip": fit(0.71, 0.98)})}
+    claims = {c.name: c for c in cluster_length_claims(measured)}
+    strip_k = claims["k of ℓ = k d/√I, measured inside the wall flows (strip threshold)"]
+    assert strip_k.note.endswith("psg-60-a, pf-80-a") and strip_k.verdict == "unresolved"  # two runs: no ± over runs
+    assert strip_k.value == pytest.approx(0.70)
+    glob = claims["the cap: ⟨ℓ⟩_w / cap in the capped strips (global threshold)"]
+    assert glob.value == 5.0 and glob.note == "1 run(s): psg-60-a" and len(claims) == 4

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .. import fmt
+from ..analysis.cluster_strips import REFERENCES
 from ..continuum import LocalRheology, calibrate, fit_nonlocal, predict
 from ..continuum.calibrate import law_share_of_error
 from ..continuum import figures as model_figures
@@ -326,22 +327,28 @@ def section_cluster_lengths(measured: dict, scaling, figures: Path) -> list[str]
 
 
 def cluster_length_claims(measured: dict) -> list[Claim]:
-    """k of ℓ = k d/√I measured inside the wall flows (mean over runs, global threshold) against
-    the paper's k = 1, and the cap (measured/cap over the capped strips) against 1."""
-    fits = {label: f["global"] for label, (_, f) in measured.items() if not isinstance(f.get("global"), str)}
-    if not fits:
-        return []
-    resolved = {label: f for label, f in fits.items() if not f.lower_bound}
-    bounds = {label: f"k ≥ {f.k:.2g}: every strip capped" for label, f in fits.items() if f.lower_bound}
-    capped = {label: f for label, f in fits.items() if f.n_capped}
-    k = _over_runs([(f.k, f.k_err) for f in resolved.values()])
-    cap = _over_runs([(f.cap_ratio, f.cap_ratio_err) for f in capped.values()])
-    return [Claim("k of ℓ = k d/√I, measured inside the wall flows", *k, 1.0,
-                  note=(f"{len(resolved)} flowing wall run(s) with snapshots, one k each: {', '.join(resolved)}"
-                        if resolved else "no run with a strip the model leaves uncapped"),
-                  left_out="; ".join(f"{a}: {b}" for a, b in bounds.items())),
-            Claim("the cap: ⟨ℓ⟩_w / cap in the capped strips", *cap, 1.0,
-                  note=f"{len(capped)} run(s): {', '.join(capped)}" if capped else "no capped strip")]
+    """Per jamming reference (:data:`~lmpgran.analysis.cluster_strips.REFERENCES`: the paper's
+    global mean speed, and the strip's own): k of ℓ = k d/√I measured inside the wall flows (mean
+    over runs) against the paper's k = 1, and the cap (measured/cap over the capped strips)
+    against 1."""
+    claims = []
+    for reference in REFERENCES:
+        fits = {label: f[reference] for label, (_, f) in measured.items()
+                if not isinstance(f.get(reference, "missing"), str)}
+        if not fits:
+            continue
+        resolved = {label: f for label, f in fits.items() if not f.lower_bound}
+        bounds = {label: f"k ≥ {f.k:.2g}: every strip capped" for label, f in fits.items() if f.lower_bound}
+        capped = {label: f for label, f in fits.items() if f.n_capped}
+        k = _over_runs([(f.k, f.k_err) for f in resolved.values()])
+        cap = _over_runs([(f.cap_ratio, f.cap_ratio_err) for f in capped.values()])
+        claims += [Claim(f"k of ℓ = k d/√I, measured inside the wall flows ({reference} threshold)", *k, 1.0,
+                         note=(f"{len(resolved)} flowing wall run(s) with snapshots, one k each: "
+                               f"{', '.join(resolved)}" if resolved else "no run with a strip the model leaves uncapped"),
+                         left_out="; ".join(f"{a}: {b}" for a, b in bounds.items())),
+                   Claim(f"the cap: ⟨ℓ⟩_w / cap in the capped strips ({reference} threshold)", *cap, 1.0,
+                         note=f"{len(capped)} run(s): {', '.join(capped)}" if capped else "no capped strip")]
+    return claims
 
 
 def _over_runs(values: list[tuple[float, float]]) -> tuple[float, float]:
