@@ -265,6 +265,25 @@ def test_done_jobs_are_never_rerun(tmp_path, monkeypatch):
     assert (study.root / "results" / "plane-shear.csv").exists()
 
 
+def test_study_run_chooses_jobs_by_label_and_starts_the_longest_first(tmp_path):
+    from lmpgran.study.local import pending_jobs, selected_jobs
+
+    study = load_study(study_file(tmp_path, TINY), root=tmp_path / "root")
+    labels = [job.label for job in study.jobs]
+    # I = 0.05 shears at half the rate of I = 0.1: twice the steps for the same strain.
+    todo, cost = pending_jobs(study.jobs, rate=1e6)
+    assert [job.scene.inertial_number for job in todo] == [0.05, 0.1]
+    assert cost[todo[0].key] == pytest.approx(2 * cost[todo[1].key], rel=0.01)
+    fake_done(todo[0])
+    assert [job.key for job in pending_jobs(study.jobs, rate=1e6)[0]] == [todo[1].key]
+
+    assert selected_jobs(study, []) == study.jobs
+    assert [job.label for job in selected_jobs(study, ["*0.05"])] == [l for l in labels if l.endswith("0.05")]
+    assert selected_jobs(study, [study.jobs[1].key]) == [study.jobs[1]]
+    with pytest.raises(InputError, match=r"^only: 'pf-\*' matches no job of study tiny \(its jobs: "):
+        selected_jobs(study, ["pf-*"])
+
+
 # ---- real tiny runs ----------------------------------------------------------------------
 
 @pytest.mark.lammps

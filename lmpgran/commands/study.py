@@ -33,6 +33,9 @@ def register(subparsers) -> None:
                    help="run here, the only choice of study run (for a cluster: study submit)")
     add_workers(r, type=int, help="jobs run at once (default: cores / --ranks)")
     add_ranks(r, type=int, default=1, help="MPI ranks per job")
+    r.add_argument("--only", action="append", default=[], metavar="LABEL",
+                   help="run only the jobs whose label (or hash) matches this shell pattern "
+                        "(repeatable), e.g. --only 'pf-80-*'")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     s = action("submit", "write the batch scripts and queue them (sims array -> analysis -> aggregation)",
@@ -86,11 +89,14 @@ def _open(args):
 
 def _run(args) -> int:
     from ..study import run_local
+    from ..study.state import run_complete
 
     study = _open(args)
-    failed = run_local(study, workers=args.workers, ranks=args.ranks, progress=not args.no_progress)
+    failed = run_local(study, workers=args.workers, ranks=args.ranks, progress=not args.no_progress,
+                       only=args.only)
     _print_results(study)
-    print(f"{study.name}: {len(study.jobs) - len(failed)} of {len(study.jobs)} jobs done; "
+    done = sum(run_complete(job) for job in study.jobs)
+    print(f"{study.name}: {done} of {len(study.jobs)} jobs done; "
           f"tables in {study.root / 'results'}")
     for label, error in failed.items():
         print(f"  failed: {label}: {error}")

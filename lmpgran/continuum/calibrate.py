@@ -30,6 +30,8 @@ from .rheology import FORMS, LocalFit, fit_rheology
 PARAMETERS = {"cooperative": ("A", 0.41), "cluster": ("k", 1.0)}
 #: The (low, high) search of a fitted A or k, unless told otherwise.
 DEFAULT_BOUNDS = (0.01, 10.0)
+#: Why a fitted A or k has no finite error bar: the profile stops changing with it.
+UNBOUNDED_ABOVE = "not bounded above (I(y) stops changing with it)"
 
 
 @dataclass(frozen=True)
@@ -187,8 +189,7 @@ class Calibration:
                 side = "lower" if abs(fit.value - low) <= abs(fit.value - high) else "upper"
                 out[model] = f"{fit.parameter} at its {side} bound {fit.value:g}: a bound, not a value"
             elif math.isinf(self.errors[fit.parameter]):  # the profile stops changing with it
-                out[model] = (f"{fit.parameter} = {fmt.number(fit.value, 3)}, its error not bounded above "
-                              "(I(y) stops changing with it)")
+                out[model] = f"{fit.parameter} = {fmt.number(fit.value, 3)}, its error {UNBOUNDED_ABOVE}"
         return out
 
     def parameter_text(self, model: str) -> str:

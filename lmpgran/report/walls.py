@@ -14,7 +14,7 @@ import pandas as pd
 from .. import fmt
 from ..analysis.cluster_strips import REFERENCES
 from ..continuum import LocalRheology, calibrate, fit_nonlocal, predict
-from ..continuum.calibrate import law_share_of_error
+from ..continuum.calibrate import UNBOUNDED_ABOVE, law_share_of_error
 from ..continuum import figures as model_figures
 from ..continuum.compare import REGIONS, SCORE_STRAIN
 from ..continuum.lengths import fit_cluster_length
@@ -152,7 +152,7 @@ def section_calibration(comparisons, fitted=None) -> list[str]:
                          "fitted": fmt.estimate(f.value, error),
                          "of which the law's": fmt.number(share, 2) if local is not None else "exact",
                          "verdict": "at the search bound: not resolved" if f.at_bound else
-                                    "unresolved: not bounded above (I(y) stops changing with it)"
+                                    f"unresolved: {UNBOUNDED_ABOVE}"
                                     if math.isinf(error) else judge(f.value, error, paper),
                          "log_rms at fit": f.log_rms, "strips": f.n_layers, "g": f.inefficiency})
     return ["", "## Calibrating the nonlocal models on these wall runs", "",
