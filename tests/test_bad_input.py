@@ -70,6 +70,8 @@ CASES = [
      ["study", "estimate", "in/st.toml"], "[sweep] inertial_number"),
     ("study-run-missing", {}, ["study", "run", "in/none.toml", "--root", "out/st"], "none.toml"),
     ("study-cores", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--cores", "0"], "--cores"),
+    ("study-run-only-unmatched", {"st.toml": STUDY}, ["study", "run", "in/st.toml", "--root", "out/st", "--only", "pf-*"],
+     "only: 'pf-*' matches no job"),
     ("study-override-unknown", {"st.toml": STUDY}, ["study", "estimate", "in/st.toml", "--override", "colour=1"],
      "--override colour"),
     ("study-override-not-a-value", {"st.toml": STUDY},
@@ -287,7 +289,7 @@ def test_the_catalogue_holds_every_class_of_issue_12():
 
 
 #: The whole catalogue, as the README's reliability section counts it.
-CATALOGUE_SIZE = 135
+CATALOGUE_SIZE = 136
 
 
 @pytest.mark.parametrize("kind", ["psg", "pf"])

@@ -277,6 +277,21 @@ def test_study_run_chooses_jobs_by_label_and_starts_the_longest_first(tmp_path):
     fake_done(todo[0])
     assert [job.key for job in pending_jobs(study.jobs, rate=1e6)[0]] == [todo[1].key]
 
+    # A checkpointed job has only the steps after its checkpoint left.
+    from lmpgran.study.cost import job_cost
+
+    left, done = todo[1], todo[0]
+    left.directory.mkdir(parents=True, exist_ok=True)
+    whole = job_cost(left, 1e6)
+    (left.directory / "checkpoint.a.restart").write_bytes(b"x")
+    (left.directory / "checkpoint.a.json").write_text(json.dumps({"step": 3 * whole["steps"] // 4}))
+    part = job_cost(left, 1e6)
+    assert part["core_hours"] == whole["core_hours"] and part["steps_done"] == 3 * whole["steps"] // 4
+    assert part["remaining_core_hours"] == pytest.approx(whole["core_hours"] / 4, rel=1e-3)
+    finished = job_cost(done, 1e6)
+    assert finished["remaining_core_hours"] == 0.0 and finished["measured_core_hours"] == 2.0 / 3600
+    assert finished["core_hours_as_run"] == pytest.approx(finished["core_hours"])  # it ran its whole length
+
     assert selected_jobs(study, []) == study.jobs
     assert [job.label for job in selected_jobs(study, ["*0.05"])] == [l for l in labels if l.endswith("0.05")]
     assert selected_jobs(study, [study.jobs[1].key]) == [study.jobs[1]]

@@ -224,7 +224,7 @@ def _estimate(args) -> int:
               else "the reference machine's; no finished job here yet")
     print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core ({source}; "
           f"runs with profiles x{PROFILE_COST:g})")
-    cols = ["label", "grains", "steps", "atom_steps", "core_hours"]
+    cols = ["label", "grains", "steps", "atom_steps", "core_hours", "remaining_core_hours"]
     if "measured_core_hours" in table:
         cols.append("measured_core_hours")
     print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
@@ -235,15 +235,15 @@ def _estimate(args) -> int:
     print(f"longest job {table['core_hours'].max():.4g} core-hours: {table['core_hours'].max() / ranks:.4g} h "
           f"on the study's {ranks} rank(s) per job")
     workers = args.workers or max(1, cores() // ranks)
-    left = table["core_hours"][table.get("measured_core_hours", table["core_hours"] * float("nan")).isna()]
+    left = table["remaining_core_hours"][table["remaining_core_hours"] > 0]
     wall = makespan(left / ranks, workers) * max(1.0, workers * ranks / cores())
     print(f"study run --workers {workers}: about {wall:.3g} h wall for the {len(left)} job(s) not done "
-          f"({workers} x {ranks} rank(s) on {cores()} core(s))")
+          f"({left.sum():.4g} core-hours after their checkpoints; {workers} x {ranks} rank(s) on {cores()} core(s))")
     if "measured_core_hours" in table:
         done = table.dropna(subset=["measured_core_hours"])
-        ratio = done["measured_core_hours"].sum() / done["core_hours"].sum()
+        ratio = done["measured_core_hours"].sum() / done["core_hours_as_run"].sum()
         print(f"measured on the {len(done)} done job(s): {done['measured_core_hours'].sum():.4g} core-hours, "
-              f"{ratio:.2f}x the estimate")
+              f"{ratio:.2f}x the estimate for the lengths they ran")
     return 0
 
 

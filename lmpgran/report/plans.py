@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..scenes import PlaneShear
 from ..simulate.engine import run
 from ..study import cost_table, load_study, run_complete, run_local
+from ..study.cost import makespan
 from ..study.cost import ATOM_STEPS_PER_CORE_SECOND
 
 #: The paper's I range for the mu(I) fits, with 1 % of slack at each end: a run set at an end
@@ -78,15 +79,16 @@ def plan_studies(plan: Plan, out: Path) -> list:
 
 
 def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
-    """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate``, and the
-    wall time on ``workers`` cores (ideal sharing, but never below the longest job)."""
-    rows = [(hours, run_complete(job)) for study in studies
-            for job, hours in zip(study.jobs, cost_table(study, plan.rate)["core_hours"])]
-    todo = [hours for hours, done in rows if not done]
+    """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate`` (what is
+    left after each run's newest checkpoint), and the wall time on ``workers`` cores, the
+    longest run first as ``study run`` takes them (:func:`lmpgran.study.cost.makespan`)."""
+    tables = [cost_table(study, plan.rate) for study in studies]
+    hours = [h for table in tables for h in table["core_hours"]]
+    todo = [h for table in tables for h in table["remaining_core_hours"] if h > 0]
     remaining = float(sum(todo))
-    return {"jobs": len(rows), "unfinished": len(todo), "rate": plan.rate,
-            "core_hours": float(sum(hours for hours, _ in rows)), "remaining_core_hours": remaining,
-            "wall_hours": max(remaining / workers, max(todo, default=0.0)), "workers": workers}
+    return {"jobs": len(hours), "unfinished": len(todo), "rate": plan.rate,
+            "core_hours": float(sum(hours)), "remaining_core_hours": remaining,
+            "wall_hours": makespan(todo, workers), "workers": workers}
 
 
 def describe_estimate(cost: dict) -> str:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..checks import positive
 from ..errors import InputError
+from ..rundir import recorded_scene
 from ..simulate.kinds import scene_kind
 from .points import Job, Study
 
@@ -100,19 +101,41 @@ def check_size(scene, *, ranks: int = 1, large: bool = False, rate: float = ATOM
                      f"per core; above {LARGE_ATOMS} atoms, pass --large to run it anyway")
 
 
+def checkpointed_steps(job: Job) -> int:
+    """The step of an unfinished job's newest checkpoint, as its record says (0 without one):
+    the part of the run a resume will not repeat. For an estimate only; the resume itself
+    trusts a checkpoint after checking it (lmpgran.simulate.checkpoints.latest_checkpoint)."""
+    steps = [0]
+    for path in job.rundir.checkpoints():
+        try:
+            steps.append(int(json.loads(job.rundir.checkpoint_record(path).read_text())["step"]))
+        except (OSError, ValueError, KeyError, TypeError):  # no usable record: not counted
+            continue
+    return max(steps)
+
+
 def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
-    to a precision: its cap, ``max_strain`` or ``max_time``, the most it may run)."""
+    to a precision: its cap, ``max_strain`` or ``max_time``, the most it may run), and what is
+    left of it: none once done, the steps after its newest checkpoint while unfinished."""
     scene = job.scene
     steps = scene.max_steps  # a run to a precision: the most it may run
     cost = run_cost(scene, rate=rate, steps=steps)
     out = {"label": job.label, "grains": cost["atoms"], "steps": steps,
            "atom_steps": cost["atom_steps"], "core_hours": cost["core_hours"]}
-    record = job.rundir.record()
     if job.rundir.is_complete():
         # Every execution of a resumed run counts (older records: the last one only).
+        record = job.rundir.record()
         core = record.get("provenance", {}).get("core_seconds", record["wall_seconds"] * record["ranks"])
         out["measured_core_hours"] = core / 3600.0
+        # The prediction for the length it ran (a run to a precision may stop before its cap).
+        made = recorded_scene(record["scene"], str(job.directory)) if "scene" in record else scene
+        out["steps_done"], out["remaining_core_hours"] = made.steps, 0.0
+        out["core_hours_as_run"] = run_cost(made, rate=rate, steps=made.steps)["core_hours"]
+    else:
+        done = min(checkpointed_steps(job), steps)
+        out["steps_done"] = done
+        out["remaining_core_hours"] = cost["core_hours"] * (steps - done) / steps if steps else 0.0
     return out
 
 

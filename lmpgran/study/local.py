@@ -39,9 +39,9 @@ def selected_jobs(study: Study, only: Sequence[str] | None) -> list[Job]:
 
 def pending_jobs(jobs: Sequence[Job], rate: float) -> tuple[list[Job], dict[str, float]]:
     """The unfinished ``jobs``, the longest predicted first, and their predicted core-seconds
-    at ``rate`` atom-steps/s per core, by job hash."""
+    left (after their newest checkpoint) at ``rate`` atom-steps/s per core, by job hash."""
     todo = [job for job in jobs if not run_complete(job)]
-    cost = {job.key: max(job_cost(job, rate)["core_hours"] * 3600.0, 1e-3) for job in todo}
+    cost = {job.key: max(job_cost(job, rate)["remaining_core_hours"] * 3600.0, 1e-3) for job in todo}
     return sorted(todo, key=lambda job: cost[job.key], reverse=True), cost
 
 
