@@ -173,3 +173,27 @@ def test_a_k_that_no_profile_depends_on_says_its_error_is_unbounded():
     assert np.isinf(cal.errors["k"])
     assert "its error not bounded above" in cal.parameter_text("cluster") and "inf" not in cal.parameter_text("cluster")
     assert "cooperative" not in cal.notes()  # A is fitted to a finite error bar
+
+
+def test_a_k_measured_elsewhere_is_scored_not_fitted():
+    """given={"k": ...}: the cluster k is not fitted; at the true k the manufactured rows are
+    met exactly (log error 0, held out too), at a wrong k they are not, and the calibration says
+    the k is given, with its own error bar and none from the law."""
+    rows, held = manufactured(cluster)
+    right = calibrate(plane_shear(), rows, walls=WALLS, given={"k": (K, 0.05)})
+    assert right.cluster.given and not right.cooperative.given
+    assert (right.cluster.value, right.errors["k"], right.law_errors["k"]) == (K, 0.05, 0.0)
+    assert right.cluster.log_rms == pytest.approx(0.0, abs=1e-9)
+    assert "given" in right.notes()["cluster"] and "1.5" in right.parameter_text("cluster")
+    assert predict(right, held, walls=WALLS).table()["cluster"].max() == pytest.approx(0.0, abs=1e-9)
+    # The same A is fitted as without it: only the named constant is taken as given.
+    assert right.cooperative.value == pytest.approx(calibrate(plane_shear(), rows, walls=WALLS).cooperative.value)
+    wrong = calibrate(plane_shear(), rows, walls=WALLS, given={"k": 0.5})
+    assert wrong.cluster.value == 0.5 and wrong.errors["k"] == 0.0
+    # Not every row can tell: where the cap binds in every strip (pf-80-a here) I(y) hardly
+    # depends on k, which is why k is better measured from cluster sizes than fitted on I(y).
+    assert predict(wrong, held, walls=WALLS).table()["cluster"].max() > 0.1
+    for given, names in (({"kk": 1.0}, "unknown parameter 'kk'"), ({"k": "big"}, "k must be a number"),
+                         ({"k": -1.0}, "k: a given value must be finite and > 0"), ([1.0], "given must be a mapping")):
+        with pytest.raises(InputError, match=names):
+            calibrate(plane_shear(), rows, walls=WALLS, given=given)

@@ -17,7 +17,7 @@ from lmpgran.continuum.models import cooperative
 from lmpgran.errors import InputError
 from lmpgran.report import Claim, judge, verdicts
 from lmpgran import fmt
-from lmpgran.report.measure import alpha_from_points, box_exponent, finite_size_points
+from lmpgran.report.measure import alpha_from_points, box_exponent, finite_size_points, plane_shear_prefactor
 from lmpgran.stats import estimate, mean_over_runs
 
 
@@ -105,6 +105,20 @@ def test_alpha_uses_only_the_points_that_do_not_move_with_the_box():
     assert box_exponent(10.0, 0.5, 4000, 10.0, 0.5, 16000) == pytest.approx((0.0, math.hypot(0.05, 0.05) / math.log(2)))
     fit = alpha_from_points(points).fit
     assert fit.alpha == pytest.approx(0.5, abs=1e-9) and fit.dof == 3
+
+
+def test_the_cluster_prefactor_from_plane_shear_uses_the_converged_points_and_says_a_bad_law():
+    """k in ⟨ℓ⟩_w = k d/√I (α held at 1/2): exact on a law with α = 1/2 (the box-cut points left
+    out, or they would pull k down); on a law with α = 0.8 the points scatter about any k, and
+    the error bar grows by √(χ²/dof)."""
+    found = plane_shear_prefactor(finite_size_points(_runs(alpha=0.5, k=0.8)))
+    assert (found.k, found.points) == (pytest.approx(0.8, rel=1e-12), 5) and found.reduced_chi2 < 1e-20
+    # The weighted mean of ln(ℓ√I) with 2 % errors on 5 points: 0.02/√5 in ln k.
+    assert found.error == pytest.approx(0.8 * 0.02 / math.sqrt(5), rel=1e-9)
+    steep = plane_shear_prefactor(finite_size_points(_runs(alpha=0.8, k=0.05)))
+    assert steep.reduced_chi2 > 100 and steep.error > 10 * found.error / 0.8 * steep.k
+    assert "± inflated" in steep.text() and "± inflated" not in found.text()
+    assert plane_shear_prefactor(finite_size_points(_runs()).assign(use=False)) is None
 
 
 def test_local_slopes_compare_one_box_size_only():

@@ -2,6 +2,7 @@
 
 * :func:`fit_nonlocal`: the cooperative model's A, or the prefactor k of the cluster length
   l = k d/sqrt(I), fitted in log space on one or several profiles (issue 15);
+* :func:`score_nonlocal`: an A or k measured elsewhere scored on profiles, with no fit;
 * :func:`calibrate` then :func:`predict` (issue 24): the local law fitted on plane-shear runs and
   A and k on a few wall rows, once; then the I(y) of held-out rows predicted by each model at
   those values and scored by its log error.
@@ -12,7 +13,7 @@ import hashlib
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -43,7 +44,8 @@ class NonlocalFit:
     ``inefficiency`` is the statistical inefficiency g of the residuals along y, by which the
     error's variance was multiplied. ``at_bound`` is true when the best value sits on a bound
     of the search: the data then prefer a value outside it and ``value`` is not a measurement.
-    ``comparisons`` are the profiles scored at the fitted value.
+    ``comparisons`` are the profiles scored at the fitted value. ``given`` is true when the
+    value was measured elsewhere and handed in (:func:`score_nonlocal`), not fitted here.
     """
 
     model: str
@@ -55,12 +57,13 @@ class NonlocalFit:
     inefficiency: float
     at_bound: bool
     comparisons: list[Comparison]
+    given: bool = False
 
     def _repr_html_(self) -> str:
         """The notebook view: the fitted parameter with its error, and how well it fits."""
         return html_table(f"NonlocalFit: {self.model}", {
             "log rms": self.log_rms, "scored strips": self.n_layers, "profiles": len(self.comparisons),
-            "at a bound": self.at_bound},
+            "at a bound": self.at_bound, "given, not fitted": self.given},
             {self.parameter: Estimate(self.value, self.error, self.inefficiency, self.n_layers / self.inefficiency)})
 
 
@@ -79,6 +82,37 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     correlated, its variance is multiplied by their statistical inefficiency g along y
     (:func:`lmpgran.stats.statistical_inefficiency`, per profile, pooled by strip count).
     """
+    low, high = map(float, bounds)
+    if not 0 < low < high:
+        raise InputError(f"bounds must be (low, high) with 0 < low < high, got {bounds}")
+    cases = _scored_cases(profile, model, walls, noise_floor)
+    start = float(np.clip(PARAMETERS[model][1], low, high))
+    best = least_squares(lambda v: np.concatenate(_residuals(cases, model, law, v[0], d, rho)), [start],
+                         bounds=([low], [high]), jac="3-point", x_scale=[start])
+    value = float(best.x[0])
+    jtj = float(best.jac[:, 0] @ best.jac[:, 0])
+    at_bound = bool(np.isclose(value, low, rtol=1e-6) or np.isclose(value, high, rtol=1e-6))
+    return _scored_fit(cases, model, law, value, d, rho, noise_floor, jtj=jtj, at_bound=at_bound)
+
+
+def score_nonlocal(profile, model: str, value: float, error: float = 0.0, law=DEFAULT_LAW, *, walls=None,
+                   noise_floor: float | None = None, d: float = 1.0, rho: float = 1.0) -> NonlocalFit:
+    """A or k measured elsewhere (``value ± error``, e.g. k from the plane-shear cluster sizes),
+    scored with no fit on the profiles :func:`fit_nonlocal` would fit it on: how well that value
+    does there, with ``given`` true and its own error bar."""
+    cases = _scored_cases(profile, model, walls, noise_floor)
+    name = PARAMETERS[model][0]
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{name}: a given value must be finite and > 0, got {value}")
+    if not error >= 0:
+        raise InputError(f"{name}: a given error must be >= 0, got {error}")
+    fit = _scored_fit(cases, model, law, float(value), d, rho, noise_floor, jtj=0.0, at_bound=False)
+    return replace(fit, error=float(error), given=True)
+
+
+def _scored_cases(profile, model: str, walls, noise_floor) -> list:
+    """Per profile (one or a list): itself, its measured columns, walls, noise floor and the
+    strips compare() scores, each checked."""
     if model not in PARAMETERS:
         raise InputError(f"model: {model!r} not allowed; choose from {list(PARAMETERS)}")
     profiles = [profile] if isinstance(profile, pd.DataFrame) else list(profile)
@@ -87,43 +121,43 @@ def fit_nonlocal(profile, model: str = "cooperative", law=DEFAULT_LAW, *, walls=
     walls = [None] * len(profiles) if walls is None else list(walls)
     if len(walls) != len(profiles):
         raise InputError(f"walls: need one entry per profile ({len(profiles)}), got {len(walls)}")
-    low, high = map(float, bounds)
-    if not 0 < low < high:
-        raise InputError(f"bounds must be (low, high) with 0 < low < high, got {bounds}")
-    name, paper = PARAMETERS[model]
     cases = []
     for p, w in zip(profiles, walls):
         m = measured(p)
         floor = measure_noise_floor(m)[0] if noise_floor is None else float(noise_floor)
-        scored = resolved_strips(m, floor)  # the strips compare() scores
-        cases.append((m, w, floor, scored))
-    n = sum(int(c[3].sum()) for c in cases)
+        cases.append((p, m, w, floor, resolved_strips(m, floor)))
+    n = sum(int(c[4].sum()) for c in cases)
     if n < 2:
         raise InputError(f"profile: need at least 2 strips above the noise floor, got {n}")
+    return cases
 
-    def residuals_per_profile(value):
-        out = []
-        for m, w, floor, scored in cases:
-            options = dict(walls=w) if model == "cluster" else {}
-            r = MODELS[model](m.y, m.mu, m.P, law=law, d=d, rho=rho, **{name: value}, **options)
-            out.append(log_errors(r.I[scored], m.I[scored], floor))
-        return out
 
-    start = float(np.clip(paper, low, high))
-    best = least_squares(lambda v: np.concatenate(residuals_per_profile(v[0])), [start],
-                         bounds=([low], [high]), jac="3-point", x_scale=[start])
-    value = float(best.x[0])
-    parts = residuals_per_profile(value)
+def _residuals(cases, model: str, law, value: float, d: float, rho: float) -> list[np.ndarray]:
+    """log10(I_model/I_DEM) over each profile's scored strips at A or k = ``value``."""
+    name = PARAMETERS[model][0]
+    out = []
+    for _, m, w, floor, scored in cases:
+        options = dict(walls=w) if model == "cluster" else {}
+        r = MODELS[model](m.y, m.mu, m.P, law=law, d=d, rho=rho, **{name: value}, **options)
+        out.append(log_errors(r.I[scored], m.I[scored], floor))
+    return out
+
+
+def _scored_fit(cases, model: str, law, value: float, d: float, rho: float, noise_floor, *,
+                jtj: float, at_bound: bool) -> NonlocalFit:
+    """The NonlocalFit at ``value``: its log RMS, the g of its residuals along y, the
+    least-squares error from ``jtj`` (the residuals' squared derivative; 0 gives inf) and
+    the profiles scored at it."""
+    name = PARAMETERS[model][0]
+    parts = _residuals(cases, model, law, value, d, rho)
     residuals = np.concatenate(parts)
     g = sum(statistical_inefficiency(r) * r.size for r in parts) / residuals.size
-    jtj = float(best.jac[:, 0] @ best.jac[:, 0])
-    s2 = float(residuals @ residuals) / (n - 1)
+    s2 = float(residuals @ residuals) / (residuals.size - 1)
     error = float(np.sqrt(g * s2 / jtj)) if jtj > 0 else float("inf")
     comparisons = [compare(p, models=(model,), law=law, walls=w, d=d, rho=rho,
                            noise_floor=noise_floor, **{name: value})  # None: compare measures (and says so)
-                   for p, (_, w, _, _) in zip(profiles, cases)]
-    at_bound = bool(np.isclose(value, low, rtol=1e-6) or np.isclose(value, high, rtol=1e-6))
-    return NonlocalFit(model, name, value, error, float(np.sqrt(np.mean(residuals ** 2))), n,
+                   for p, _, w, _, _ in cases]
+    return NonlocalFit(model, name, value, error, float(np.sqrt(np.mean(residuals ** 2))), residuals.size,
                        float(g), at_bound, comparisons)
 
 
@@ -188,6 +222,9 @@ class Calibration:
                 low, high = self.bounds[model]
                 side = "lower" if abs(fit.value - low) <= abs(fit.value - high) else "upper"
                 out[model] = f"{fit.parameter} at its {side} bound {fit.value:g}: a bound, not a value"
+            elif fit.given:
+                out[model] = (f"{fit.parameter} = {fmt.estimate(fit.value, fit.error)}, given "
+                              "(measured elsewhere, not fitted here)")
             elif math.isinf(self.errors[fit.parameter]):  # the profile stops changing with it
                 out[model] = f"{fit.parameter} = {fmt.number(fit.value, 3)}, its error {UNBOUNDED_ABOVE}"
         return out
@@ -207,7 +244,7 @@ class Calibration:
         """The notebook view: the law, A and k, and the rows they were fitted on."""
         law = ", ".join(f"{name} = {fmt.estimate(value, self.local.errors[name])}"
                         for name, value in self.local.values.items())
-        constants = {model: self.parameter_text(model) if fit.at_bound else
+        constants = {model: self.parameter_text(model) if fit.at_bound or fit.given else
                      f"{self.parameter_text(model)} (fit ± {fmt.number(fit.error, 2)}, "
                      f"law ± {fmt.number(self.law_errors[fit.parameter], 2)})"
                      for model, fit in self.fits.items()}
@@ -266,7 +303,7 @@ class Prediction:
 
 def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=(0.0, np.inf),
               min_I: float | None = None, bounds=DEFAULT_BOUNDS, noise_floor: float | None = None,
-              d: float = 1.0, rho: float = 1.0) -> Calibration:
+              given: Mapping | None = None, d: float = 1.0, rho: float = 1.0) -> Calibration:
     """Fit every constant of the three models once: mu(I) on plane shear, A and k on wall rows.
 
     ``plane_shear`` is what :func:`~.rheology.fit_rheology` takes as its points: a summary table
@@ -278,7 +315,10 @@ def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=
     row names to their walls entry, one for each row when given (None: compare's default, the
     first and last strip), and may hold other rows' too, so that one mapping serves both calls.
     ``bounds`` is the (low, high) search of both parameters, or a mapping model -> bounds
-    for either. Then :func:`predict` scores held-out rows with no refit.
+    for either. ``given`` maps A or k to a value measured elsewhere, a number, ``(value,
+    error)`` or an Estimate, e.g. ``{"k": (1.14, 0.06)}`` from the plane-shear cluster sizes:
+    that constant is then scored on the rows, not fitted (:func:`score_nonlocal`).
+    Then :func:`predict` scores held-out rows with no refit.
     """
     rows = _rows(profiles)
     walls = _walls(walls, rows)
@@ -292,9 +332,16 @@ def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=
         bounds = {model: tuple(bounds.get(model, DEFAULT_BOUNDS)) for model in PARAMETERS}
     except TypeError:
         raise InputError(f"bounds must be (low, high) or a mapping model -> (low, high), got {bounds}") from None
+    fixed = _given(given)
     local = _fit_law(plane_shear, form=form, I_range=I_range, min_I=min_I)
     fits, law_errors = {}, {}
-    for model in PARAMETERS:
+    for model, (name, _) in PARAMETERS.items():
+        if name in fixed:  # measured elsewhere: scored, not fitted; the law lends it no error
+            fits[model] = score_nonlocal(list(rows.values()), model, *fixed[name], law=local.law,
+                                         walls=[walls[row] for row in rows], noise_floor=noise_floor, d=d, rho=rho)
+            law_errors[name] = 0.0
+            continue
+
         def fit_under(law, model=model):
             return fit_nonlocal(list(rows.values()), model=model, law=law,
                                 walls=[walls[name] for name in rows], noise_floor=noise_floor,
@@ -307,6 +354,27 @@ def calibrate(plane_shear, profiles, *, walls=None, form: str = "line", I_range=
     return Calibration(local, fits["cooperative"], fits["cluster"], tuple(rows), walls, bounds,
                        law_errors, float(d), float(rho),
                        {name: _fingerprint(p) for name, p in rows.items()})
+
+
+def _given(given) -> dict[str, tuple[float, float]]:
+    """calibrate's ``given`` as parameter -> (value, error), each checked by name."""
+    if given is None:
+        return {}
+    if not isinstance(given, Mapping):
+        raise InputError(f"given must be a mapping parameter -> value, got {type(given).__name__}")
+    names = [name for name, _ in PARAMETERS.values()]
+    out = {}
+    for name, entry in given.items():
+        if name not in names:
+            raise InputError(f"given: unknown parameter {name!r}; choose from {names}")
+        if isinstance(entry, Estimate):
+            entry = (entry.mean, entry.error)
+        try:
+            value, error = (entry, 0.0) if np.ndim(entry) == 0 else entry
+            out[name] = (float(value), float(error))
+        except (TypeError, ValueError):
+            raise InputError(f"given: {name} must be a number or (value, error), got {entry!r}") from None
+    return out
 
 
 def law_share_of_error(local: LocalFit, value: float, fit_under) -> float:

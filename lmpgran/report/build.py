@@ -24,7 +24,7 @@ from ..simulate.results import result_of
 from ..study import run_complete
 from .machinery import describe_cost, run_cost, section_accuracy, section_provenance, section_scene_needs
 from .measure import AlphaFit, alpha_from_points, cutoff_scaling, finite_size_points, plane_shear_clusters, \
-    wall_comparisons
+    plane_shear_prefactor, wall_comparisons
 from .plans import PAPER, PAPER_I_RANGE, PROFILE_RUN, QUICK, Plan, case_of, plan_studies, profile_run, run_studies
 from .shear import (section_alpha, section_cluster_sizes, section_contacts, section_fig1, section_fig2,
                     section_fig4, section_finite_size, section_rheology)
@@ -193,7 +193,8 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     body += section_xi_over_ell(scales, heights, {**left_out, **not_pooled})
     inside = measure_cluster_lengths(flowing, {j.label: j.directory for j in wall_jobs})
     body += section_cluster_lengths(inside, alpha.fit or scaling["grain"], figures)
-    body += section_prediction(rheology, per_row, plan.calibration_rows, fitted.form if fitted else "line")
+    body += section_prediction(rheology, per_row, plan.calibration_rows, fitted.form if fitted else "line",
+                               plane_shear_prefactor(alpha.points))
 
     claims = (rheology_claims(rheology) + alpha_claims(alpha, cutoff_scaling(sweep, size_fits))
               + [xi_ell_claim({label: scales[label] for label, _ in per_row}, {**left_out, **not_pooled})]

@@ -121,6 +121,35 @@ class AlphaFit(NamedTuple):
     slopes: list  # (grains, I from, I to, local α, its error)
 
 
+class ClusterPrefactor(NamedTuple):
+    """k in ⟨ℓ⟩_w = k d/√I, the cluster model's law with α held at 1/2, from plane shear."""
+
+    k: float
+    error: float  # inflated by √(χ²/dof) when above 1
+    reduced_chi2: float
+    points: int
+
+    def text(self) -> str:
+        return (f"k = {fmt.estimate(self.k, self.error)} from {self.points} plane-shear points"
+                + (f" (χ²/dof = {fmt.number(self.reduced_chi2, 2)}, ± inflated)" if self.reduced_chi2 > 1 else ""))
+
+
+def plane_shear_prefactor(points: pd.DataFrame) -> ClusterPrefactor | None:
+    """k of the cluster model measured on plane shear: the weighted mean of ln(⟨ℓ⟩_w √I / d) over
+    the points that pass the finite-size rule (:func:`finite_size_points`), its error inflated
+    by √(χ²/dof) when the points scatter more than their error bars (a law that is not I^−1/2);
+    None with fewer than two such points."""
+    used = points[points["use"]] if len(points) else points
+    if len(used) < 2:
+        return None
+    x = np.log(used["ell"].to_numpy(float) * np.sqrt(used["I"].to_numpy(float)))
+    w = (used["ell"].to_numpy(float) / used["ell_err"].to_numpy(float)) ** 2
+    mean = float((w * x).sum() / w.sum())
+    reduced = float((w * (x - mean) ** 2).sum() / (len(x) - 1))
+    error = math.sqrt(max(reduced, 1.0) / w.sum())
+    return ClusterPrefactor(math.exp(mean), math.exp(mean) * error, reduced, len(x))
+
+
 def alpha_from_points(points: pd.DataFrame, runs: pd.DataFrame | None = None) -> AlphaFit:
     """The weighted power-law fit ⟨ℓ⟩_w = k d/I^α over the used points (its ± inflated by
     √(χ²/dof) when above 1), and the local slope per interval of I between the ``runs`` of one

@@ -360,10 +360,13 @@ def _over_runs(values: list[tuple[float, float]]) -> tuple[float, float]:
     return found.mean, found.error
 
 
-def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: tuple[str, ...], form: str) -> list[str]:
+def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: tuple[str, ...], form: str,
+                       prefactor=None) -> list[str]:
     """Calibrate once, predict the rest: μ(I) on the plane-shear runs, A and k on
     ``calibration_rows``, then every other full-height row's I(y) with no refit
-    (:func:`lmpgran.continuum.calibrate`, :func:`~lmpgran.continuum.predict`)."""
+    (:func:`lmpgran.continuum.calibrate`, :func:`~lmpgran.continuum.predict`); and the cluster
+    model once more with k not fitted but measured on plane shear (``prefactor``,
+    :func:`.measure.plane_shear_prefactor`), the model as the paper builds it."""
     lines = ["", "## Calibrate once, predict the rest", ""]
     profiles = {label: c.profile.drop(columns=["scored", "region"]) for label, c in per_row
                 if row_of(label) == label}  # full-height rows only
@@ -373,19 +376,29 @@ def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: 
         why = (f"calibration row(s) {', '.join(missing)} not run at full height here" if missing
                else "no full-height row is left to predict")
         return lines + [f"Not done: {why}."]
+    points, rows_used = rheology[["I", "mu", "mu_err"]], {row: profiles[row] for row in calibration_rows}
     try:
-        calibration = calibrate(rheology[["I", "mu", "mu_err"]], {row: profiles[row] for row in calibration_rows},
-                                form=form)
-        prediction = predict(calibration, held_out)
+        calibration = calibrate(points, rows_used, form=form)
+        frame = predict(calibration, held_out).table()
+        measured_k = None
+        if prefactor is not None:
+            measured_k = calibrate(points, rows_used, form=form, given={"k": (prefactor.k, prefactor.error)})
+            frame["cluster, k from plane shear"] = predict(measured_k, held_out).table()["cluster"]
     except InputError as exc:  # said, not hidden: e.g. too few scored strips to fit A and k on
         return lines + [f"Not done: {exc}."]
-    frame = prediction.table()
-    rows = [{"held-out row": row, **{m: fmt.number(frame.loc[row, m], 3) for m in ("local", "cooperative", "cluster")},
-             "best": prediction.best[row], "scored strips": int(frame.loc[row, "n_layers"])} for row in frame.index]
+    models = [m for m in ("local", "cooperative", "cluster", "cluster, k from plane shear") if m in frame]
+    rows = [{"held-out row": row, **{m: fmt.number(frame.loc[row, m], 3) for m in models},
+             "best": frame.loc[row, models].astype(float).idxmin(), "scored strips": int(frame.loc[row, "n_layers"])}
+            for row in frame.index]
+    with_k = ("" if measured_k is None else
+              f" The last model column is the cluster model with k not fitted on any wall row but measured on "
+              f"plane shear, ⟨ℓ⟩_w = k d/√I (α held at the model's 1/2): {prefactor.text()}; on the calibration "
+              f"rows it scores a log error of {fmt.number(measured_k.cluster.log_rms, 3)} against "
+              f"{fmt.number(calibration.cluster.log_rms, 3)} at the fitted k.")
     return lines + [
         f"The local law ({form}, weighted) is fitted on the {len(rheology)} plane-shear runs; A (cooperative) and k "
         f"(cluster) on {', '.join(calibration_rows)} together, under that law: "
         f"{calibration.parameter_text('cooperative')}, {calibration.parameter_text('cluster')}. Then the other "
         "full-height rows are "
         "predicted with no refit; each cell is the log error, the RMS of log10(I_model/I_DEM) over the row's "
-        "scored strips (lower is better).", "", table(pd.DataFrame(rows))]
+        "scored strips (lower is better)." + with_k, "", table(pd.DataFrame(rows))]
