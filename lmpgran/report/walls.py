@@ -360,6 +360,12 @@ def _over_runs(values: list[tuple[float, float]]) -> tuple[float, float]:
     return found.mean, found.error
 
 
+def _lowest(errors: pd.Series) -> str:
+    """The model of the lowest log error, or "-" when none is scored."""
+    scored = errors.astype(float).dropna()
+    return str(scored.idxmin()) if len(scored) else "-"
+
+
 def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: tuple[str, ...], form: str,
                        prefactor=None) -> list[str]:
     """Calibrate once, predict the rest: μ(I) on the plane-shear runs, A and k on
@@ -388,7 +394,7 @@ def section_prediction(rheology: pd.DataFrame, per_row: list, calibration_rows: 
         return lines + [f"Not done: {exc}."]
     models = [m for m in ("local", "cooperative", "cluster", "cluster, k from plane shear") if m in frame]
     rows = [{"held-out row": row, **{m: fmt.number(frame.loc[row, m], 3) for m in models},
-             "best": frame.loc[row, models].astype(float).idxmin(), "scored strips": int(frame.loc[row, "n_layers"])}
+             "best": _lowest(frame.loc[row, models]), "scored strips": int(frame.loc[row, "n_layers"])}
             for row in frame.index]
     with_k = ("" if measured_k is None else
               f" The last model column is the cluster model with k not fitted on any wall row but measured on "
