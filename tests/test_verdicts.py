@@ -71,6 +71,14 @@ def test_the_verdicts_table_names_what_was_left_out():
     row = verdicts([claim]).iloc[0]
     assert row["verdict"] == "disagree" and row["left out"] == "I = 0.002: lower bound"
     assert row["ours"] == "0.400 ± 0.020"
+    # In the report, a left-out list that repeats the row above's is said once.
+    same = Claim("β", 0.4, 0.02, 0.5, note="3 points", left_out="I = 0.002: lower bound", dof=1)
+    other = Claim("γ", 0.4, 0.02, 0.5, note="3 points", left_out="pf-80-a: does not flow", dof=1)
+    from lmpgran.report.verdicts import section_verdicts
+
+    text = "\n".join(section_verdicts([claim, same, other, Claim("δ", 0.4, 0.02, 0.5)], {}))
+    cells = [line.split(" | ")[-1] for line in text.splitlines() if line.startswith("| ") and line[2] in "αβγδ"]
+    assert cells == ["I = 0.002: lower bound |", "as above |", "pf-80-a: does not flow |", " |"]
 
 
 # ---- α and the box ------------------------------------------------------------------------------

@@ -197,5 +197,14 @@ def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
             "freedom. 'not testable': the model decides the row by construction. Ranking rows are means "
             "over the flowing wall runs, one per Table 1 row (its tallest run), of the difference of two "
             "models' log errors in one region (runs as independent samples, a t interval; lmpgran.stats). "
-            "A disagreement's cause comes from `causes.toml` in this directory once measured.", "",
-            table(verdicts(claims, causes))]
+            "A disagreement's cause comes from `causes.toml` in this directory once measured. A "
+            "left-out cell that repeats the row above's reads 'as above'.", "",
+            table(_as_above(verdicts(claims, causes), "left out"))]
+
+
+def _as_above(frame: pd.DataFrame, column: str) -> pd.DataFrame:
+    """``frame`` with each non-empty cell of ``column`` that repeats the one above it shown as
+    'as above' (the ranking rows share long lists of the runs left out)."""
+    cells = frame[column].tolist()
+    shown = [c if i == 0 or not c or c != cells[i - 1] else "as above" for i, c in enumerate(cells)]
+    return frame.assign(**{column: shown})
