@@ -325,10 +325,11 @@ def test_the_cluster_length_claims_are_made_for_each_jamming_threshold():
 
     from lmpgran.report.walls import cluster_length_claims
 
-    def fit(k, cap):
-        return SimpleNamespace(k=k, k_err=0.05, lower_bound=False, n_capped=3, cap_ratio=cap, cap_ratio_err=0.02)
+    def fit(k, cap, chi2_dof=1.0):
+        return SimpleNamespace(k=k, k_err=0.05, lower_bound=False, n_capped=3, cap_ratio=cap, cap_ratio_err=0.02,
+                               chi2_dof=chi2_dof, dof=15, inefficiency=1.5)
 
-    measured = {"psg-60-a": (None, {"global": fit(0.23, 5.0), "strip": fit(0.69, 1.0)}),
+    measured = {"psg-60-a": (None, {"global": fit(0.23, 5.0, chi2_dof=940.0), "strip": fit(0.69, 1.0, chi2_dof=11.0)}),
                 "pf-80-a": (None, {"global": "too few strips", "strip": fit(0.71, 0.98)})}
     claims = {c.name: c for c in cluster_length_claims(measured)}
     strip_k = claims["k of ℓ = k d/√I, measured inside the wall flows (strip threshold)"]
@@ -336,3 +337,36 @@ def test_the_cluster_length_claims_are_made_for_each_jamming_threshold():
     assert strip_k.value == pytest.approx(0.70)
     glob = claims["the cap: ⟨ℓ⟩_w / cap in the capped strips (global threshold)"]
     assert glob.value == 5.0 and glob.note == "1 run(s): psg-60-a" and len(claims) == 4
+    # The law min(k d/√I, cap) is rejected only where it fits no run (global: its one run, at
+    # χ²/dof = 940); under the strip threshold it fits pf-80-a, so the claim stands on k.
+    global_k = claims["k of ℓ = k d/√I, measured inside the wall flows (global threshold)"]
+    assert global_k.verdict == "disagree" and global_k.rejected.startswith("psg-60-a: min(k d/√I, cap) does not fit")
+    assert strip_k.rejected == ""
+    # The cap must hold in every flow: pooled over runs (5.0 and 1.0 ± 0.02) it may look fine,
+    # but one run 200σ above it rejects it; within 2.2σ (2σ for the pair of runs) it holds.
+    strip_cap = claims["the cap: ⟨ℓ⟩_w / cap in the capped strips (strip threshold)"]
+    assert strip_cap.rejected == "" and strip_cap.verdict == "unresolved"  # two runs: no ± over runs
+    assert glob.verdict == "disagree" and glob.rejected.startswith("fails in 1 of 1 runs (each at 2σ")
+    from lmpgran.report.verdicts import fails_in
+
+    assert fails_in({"a": (1.04, 0.02), "b": (1.0, 0.02)}, 1.0, "r") == ""  # 2.0σ < 2.24σ for two runs
+    assert fails_in({"a": (1.05, 0.02), "b": (1.0, 0.02)}, 1.0, "r").startswith("fails in 1 of 2 runs (each at 2.2σ")
+
+
+def test_a_law_that_does_not_fit_its_points_disagrees_whatever_its_inflated_error_bar():
+    """α = 0.43 ± 0.05 'agrees' with 0.5 only because its error bar was inflated by √(χ²/dof):
+    a power law with χ²/dof = 66 over 3 dof (p ~ 1e-42) is rejected, and the claim disagrees,
+    saying why. A fit within its error bars is not rejected; correlated residuals (g) count as
+    fewer points, which makes the rejection harder, not easier."""
+    from lmpgran.report.verdicts import MISFIT_P, misfit
+
+    why = misfit(66.0, 3, "a power law")
+    assert why == "a power law does not fit its points: χ²/dof = 66 over 3 dof (p < 1e-16)."
+    assert misfit(6.0, 3, "law").endswith("(p = 0.0004 < 0.001).")
+    claim = Claim("α", 0.426, 0.047, 0.5, dof=3, rejected=why)
+    assert claim.verdict == "disagree" and verdicts([claim]).iloc[0]["cause"].startswith("a power law does not fit")
+    assert Claim("α", 0.426, 0.047, 0.5, dof=3, rejected=misfit(1.2, 3, "a power law")).verdict == "agree"
+    # The threshold: χ² = 16.27 over 3 dof has p = 0.001.
+    assert misfit(16.4 / 3, 3, "law") and not misfit(16.1 / 3, 3, "law") and MISFIT_P == 1e-3
+    assert misfit(11.0, 15, "law") and not misfit(2.5, 15, "law", inefficiency=5.0)
+    assert misfit(float("nan"), 0, "law") == "" and misfit(5.0, None, "law") == ""

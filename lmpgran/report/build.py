@@ -28,7 +28,7 @@ from .measure import AlphaFit, alpha_from_points, cutoff_scaling, finite_size_po
 from .plans import PAPER, PAPER_I_RANGE, PROFILE_RUN, QUICK, Plan, case_of, plan_studies, profile_run, run_studies
 from .shear import (section_alpha, section_cluster_sizes, section_contacts, section_fig1, section_fig2,
                     section_fig4, section_finite_size, section_rheology)
-from .verdicts import Claim, ranking_claims, read_causes, section_verdicts
+from .verdicts import Claim, misfit, ranking_claims, read_causes, section_verdicts
 from .walls import (cluster_length_claims, flowing_runs, is_flow_check, section_flow_checks, measure_cluster_lengths, measure_length_scales, one_per_row,
                     section_calibration, section_cluster_lengths, section_prediction, section_walls,
                     section_xi_over_ell, xi_ell_claim)
@@ -86,12 +86,15 @@ def alpha_claims(alpha: AlphaFit, alpha_cutoff) -> list[Claim]:
                     fit.alpha_err if fit else float("nan"), PAPER["alpha"], dof=fit.dof if fit else 0,
                     note=f"{len(used)} points where ⟨ℓ⟩_w agrees at the two largest sizes"
                          + (f" (I = {', '.join(f'{i:.3g}' for i in used['I'])})" if len(used) else ""),
-                    left_out="; ".join(f"I = {r['I']:.3g}: {r['status']}" for _, r in unused.iterrows()))]
+                    left_out="; ".join(f"I = {r['I']:.3g}: {r['status']}" for _, r in unused.iterrows()),
+                    rejected=misfit(fit.chi2_dof, fit.dof, "a power law ⟨ℓ⟩_w ∝ I^−α") if fit else "")]
     claims.append(Claim("α (cutoff ℓc)", alpha_cutoff.alpha if alpha_cutoff else float("nan"),
                         alpha_cutoff.alpha_err if alpha_cutoff else float("nan"), PAPER["alpha"],
                         dof=alpha_cutoff.dof if alpha_cutoff else 0,
                         note=f"{alpha_cutoff.dof + 2} runs with a resolved cutoff" if alpha_cutoff
-                        else "fewer than two resolved cutoffs"))
+                        else "fewer than two resolved cutoffs",
+                        rejected=misfit(alpha_cutoff.chi2_dof, alpha_cutoff.dof, "a power law ℓc ∝ I^−α")
+                        if alpha_cutoff else ""))
     return claims
 
 

@@ -32,6 +32,10 @@ BY_CONSTRUCTION = {("local − cluster", "near_wall"):
                    "clusters beat local there is not a question this model can answer"}
 #: What a disagreement's cause slot says until the cause is measured (DIR/causes.toml fills it).
 CAUSE_TO_MEASURE = "to be measured: size, range, definition or physics"
+#: A fitted law is rejected when its χ² over its degrees of freedom is this improbable: one
+#: false alarm in 1000 for a law that holds (stricter than 2σ, since the points' error bars
+#: are themselves estimated from correlated samples).
+MISFIT_P = 1e-3
 
 
 def judge(value: float, error: float, paper: float, relation: str = "=", *, margin: float = 0.0,
@@ -67,6 +71,38 @@ def judge(value: float, error: float, paper: float, relation: str = "=", *, marg
     return "disagree" if high < paper - margin or low > paper + margin else "unresolved"
 
 
+def misfit(chi2_dof: float, dof: int | None, law: str, inefficiency: float = 1.0) -> str:
+    """Why ``law`` does not describe the points it was fitted on, or "" when it may: its χ²
+    (``chi2_dof`` × ``dof``) has a chance below :data:`MISFIT_P` under the law. Residuals
+    correlated along the points (statistical inefficiency g > 1) count as dof/g independent ones,
+    χ² scaled alike, which keeps the chance honest (larger)."""
+    from scipy.stats import chi2
+
+    if not dof or not np.isfinite(chi2_dof):
+        return ""
+    g = max(float(inefficiency), 1.0) if np.isfinite(inefficiency) else 1.0
+    p = float(chi2.sf(chi2_dof * dof / g, dof / g))
+    return (f"{law} does not fit its points: χ²/dof = {fmt.number(chi2_dof, 2)} over {dof} dof"
+            + (f", residuals correlated (g = {fmt.number(g, 2)})" if g > 1 else "")
+            + (f" (p = {p:.1g} < {MISFIT_P:g})." if p >= 1e-16 else " (p < 1e-16).") if p < MISFIT_P else "")
+
+
+def fails_in(runs: dict[str, tuple[float, float]], paper: float, what: str) -> str:
+    """The runs in which a claim meant to hold in every run fails, or "": each run's value
+    against ``paper`` at 2σ for the family (Bonferroni: a 5 % chance of any false alarm over
+    all the runs), as "pf-80-a: measured/cap = 1.302 ± 0.022, 14σ from 1"."""
+    from scipy.stats import norm
+
+    if not runs:
+        return ""
+    limit = float(norm.isf(0.025 / len(runs)))  # SIGMAS' two-sided 5 %, shared among the runs
+    failed = [f"{label}: {what} = {fmt.estimate(v, e)}, {abs(v - paper) / e:.2g}σ from {paper:g}"
+              for label, (v, e) in runs.items() if np.isfinite(v) and np.isfinite(e) and e > 0
+              and abs(v - paper) > limit * e]
+    return (f"fails in {len(failed)} of {len(runs)} runs (each at {limit:.2g}σ, 5 % over the runs): "
+            + "; ".join(failed) + ".") if failed else ""
+
+
 def z_score(value: float, error: float, paper: float) -> float:
     return abs(value - paper) / error if np.isfinite(error) and error > 0 else float("nan")
 
@@ -92,11 +128,17 @@ class Claim:
     #: Why the model makes the claim true or false by construction (then the verdict is "not
     #: testable", whatever the measurement says); empty for a claim the runs can decide.
     untestable: str = ""
+    #: Why the law the value is a parameter of does not fit its own points (:func:`misfit`):
+    #: then the claim disagrees, whatever its parameter's error bar, inflated by that misfit,
+    #: says; empty when the law fits.
+    rejected: str = ""
 
     @property
     def verdict(self) -> str:
         if self.untestable:
             return "not testable"
+        if self.rejected:
+            return "disagree"
         return judge(self.value, self.error, self.paper, self.relation, margin=self.margin, dof=self.dof)
 
     @property
@@ -117,7 +159,8 @@ def verdicts(claims: list[Claim], causes: dict[str, str] | None = None) -> pd.Da
         verdict = c.verdict
         rows.append({"claim": c.name, "ours": fmt.estimate(c.value, c.error), "paper": c.stated,
                      "z": round(z_score(c.value, c.error, c.paper), 2), "verdict": verdict,
-                     "cause": causes.get(c.name, CAUSE_TO_MEASURE) if verdict == "disagree" else c.untestable,
+                     "cause": " ".join(filter(None, (c.rejected, causes.get(c.name, "" if c.rejected else CAUSE_TO_MEASURE))))
+                              if verdict == "disagree" else c.untestable,
                      "rests on": c.note, "left out": c.left_out})
     return pd.DataFrame(rows)
 
@@ -176,7 +219,8 @@ def summary(claims: list[Claim]) -> str:
     for c in claims:
         by[c.verdict].append(c.name)
     head = [c for c in claims if not c.name.startswith("log error")]
-    named = "; ".join(f"{c.name}: {c.verdict} ({fmt.estimate(c.value, c.error)} against {c.stated})" for c in head)
+    named = "; ".join(f"{c.name}: {c.verdict} ({fmt.estimate(c.value, c.error)} against {c.stated}"
+                      + (", its law rejected by its own χ²" if c.rejected else "") + ")" for c in head)
     n = len(by["not testable"])
     tested = len(claims) - n
     untested = (f" {n} more {'rows are' if n > 1 else 'row is'} not testable: the model decides "
@@ -194,7 +238,9 @@ def section_verdicts(claims: list[Claim], causes: dict[str, str]) -> list[str]:
             "exceed the paper's value by 2σ. '≈' (an equivalence with the margin stated): agree when ours "
             "± 2σ lies within the margin, disagree when wholly outside it. 'unresolved': neither, no "
             "error bar, fewer than 3 runs for an error bar over runs, or a fit with no degrees of "
-            "freedom. 'not testable': the model decides the row by construction. Ranking rows are means "
+            "freedom. 'not testable': the model decides the row by construction. A claim whose law (a "
+            f"power law, min(k d/√I, cap)) does not fit its own points (χ² with a chance below {MISFIT_P:g}) "
+            "disagrees whatever its parameter, and the cause column says so. Ranking rows are means "
             "over the flowing wall runs, one per Table 1 row (its tallest run), of the difference of two "
             "models' log errors in one region (runs as independent samples, a t interval; lmpgran.stats). "
             "A disagreement's cause comes from `causes.toml` in this directory once measured. A "

@@ -24,7 +24,7 @@ from ..stats import estimate, mean_over_runs
 from .markdown import table
 from .measure import CLUSTER_STRIP_WIDTH, flows, length_scales, wall_cluster_lengths
 from .plans import PAPER
-from .verdicts import Claim, judge
+from .verdicts import Claim, fails_in, judge, misfit
 
 #: "Similar" for ⟨ξ⟩ and ⟨ℓ⟩ (Sect. 4, Fig. 8) as an equivalence: log10(⟨ξ⟩/⟨ℓ⟩) within a factor
 #: of 2 (±0.3 dex) of the paper's guide for the eye, ⟨ξ⟩ = ⟨ℓ⟩/√24.
@@ -341,13 +341,20 @@ def cluster_length_claims(measured: dict) -> list[Claim]:
         bounds = {label: f"k ≥ {f.k:.2g}: every strip capped" for label, f in fits.items() if f.lower_bound}
         capped = {label: f for label, f in fits.items() if f.n_capped}
         k = _over_runs([(f.k, f.k_err) for f in resolved.values()])
+        # The claim is the law min(k d/√I, cap): it fails where it fits no run's ⟨ℓ⟩_w(y).
+        misfits = {label: misfit(f.chi2_dof, f.dof, "min(k d/√I, cap)", f.inefficiency) for label, f in resolved.items()}
         cap = _over_runs([(f.cap_ratio, f.cap_ratio_err) for f in capped.values()])
         claims += [Claim(f"k of ℓ = k d/√I, measured inside the wall flows ({reference} threshold)", *k, 1.0,
                          note=(f"{len(resolved)} flowing wall run(s) with snapshots, one k each: "
                                f"{', '.join(resolved)}" if resolved else "no run with a strip the model leaves uncapped"),
-                         left_out="; ".join(f"{a}: {b}" for a, b in bounds.items())),
+                         left_out="; ".join(f"{a}: {b}" for a, b in bounds.items()),
+                         rejected=" ".join(f"{label}: {why}" for label, why in misfits.items())
+                         if misfits and all(misfits.values()) else ""),
                    Claim(f"the cap: ⟨ℓ⟩_w / cap in the capped strips ({reference} threshold)", *cap, 1.0,
-                         note=f"{len(capped)} run(s): {', '.join(capped)}" if capped else "no capped strip")]
+                         note=f"{len(capped)} run(s): {', '.join(capped)}" if capped else "no capped strip",
+                         # The model caps ℓ in every flow: a flow where it fails rejects it.
+                         rejected=fails_in({label: (f.cap_ratio, f.cap_ratio_err) for label, f in capped.items()},
+                                           1.0, "measured/cap"))]
     return claims
 
 
