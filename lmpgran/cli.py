@@ -17,7 +17,7 @@ import warnings
 from .errors import STOPPED_STATUS, InputError, RunStopped, SimulationError
 
 # Order here is the order in `lmpgran --help`.
-COMMAND_MODULES = ["info", "simulate", "runs", "presets", "analyze", "export", "models", "study", "reproduce"]
+COMMAND_MODULES = ["info", "simulate", "runs", "presets", "analyze", "export", "models", "study", "reproduce", "archive"]
 
 
 class _Formatter(argparse.HelpFormatter):

@@ -106,9 +106,37 @@ def _built_state() -> dict:
 
 
 def code_state() -> dict:
-    """``{"commit", "dirty"}`` of the running lmpgran: the checkout's, else the build's."""
+    """``{"commit", "dirty"}`` of the lmpgran checkout now: the checkout's, else the build's."""
     state = git_state(_PACKAGE_DIR.parent)
     return state if state["commit"] is not None else _built_state()
+
+
+_PROCESS_CODE: dict | None = None
+
+
+def process_code_state() -> dict:
+    """:func:`code_state` as it was when this process first asked (the CLI asks as it starts, a
+    run as its execution starts): a run's code is what its process imported, not what the
+    checkout holds hours later when run.json is written."""
+    global _PROCESS_CODE
+    if _PROCESS_CODE is None:
+        _PROCESS_CODE = code_state()
+    return dict(_PROCESS_CODE)
+
+
+def code_over(executions: list[dict], finishing: dict) -> dict:
+    """The code state of a run made by several executions (each entry's ``code``, as
+    :func:`process_code_state` gave it; ``finishing`` for entries without one): the one commit
+    if one commit made them all, dirty if any was dirty; where they differ, ``commit`` is
+    ``"mixed"`` and ``commits`` lists them in execution order."""
+    states = [e.get("code") or finishing for e in executions] or [finishing]
+    commits = list(dict.fromkeys(s.get("commit") for s in states))
+    dirty = [s.get("dirty") for s in states]
+    state = {"commit": commits[0] if len(commits) == 1 else "mixed",
+             "dirty": True if any(d is True for d in dirty) else (None if None in dirty else False)}
+    if len(commits) > 1:
+        state["commits"] = commits
+    return state
 
 
 def environment() -> dict:
@@ -120,7 +148,7 @@ def environment() -> dict:
     """
     found = lammps_info()
     return {
-        "lmpgran": {"version": _version("lmpgran"), **code_state()},
+        "lmpgran": {"version": _version("lmpgran"), **process_code_state()},
         "lammps": {"version": found.pop("lammps_version"), **found},
         "python": platform.python_version(),
         "libraries": {name: _version(name) for name in LIBRARIES},

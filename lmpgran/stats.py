@@ -19,6 +19,7 @@ import logging
 import math
 import warnings
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy import stats as _scipy_stats
@@ -229,14 +230,52 @@ def detect_transient(series, abscissa=None) -> Transient:
     return Transient(t0, at, float(g[best]), float((n - t0) / g[best]))
 
 
+class WeightedMean(NamedTuple):
+    """An inverse-variance mean: its value and error, χ²/dof of the values about it (nan for
+    one value) and how many values it rests on."""
+
+    mean: float
+    error: float
+    reduced_chi2: float
+    points: int
+
+
+def inverse_variance_mean(values, errors, *, scale_by_scatter: bool = False) -> WeightedMean:
+    """Inverse-variance mean of independent values (the finite ones with an error > 0). With
+    ``scale_by_scatter``, values that scatter more than their error bars allow (χ²/dof > 1)
+    have the error inflated by √(χ²/dof), the one rule for it in lmpgran (as the fits of
+    ⟨ℓ⟩ ∝ I^−α do)."""
+    values, errors = np.asarray(values, float), np.asarray(errors, float)
+    ok = np.isfinite(values) & np.isfinite(errors) & (errors > 0)
+    if not ok.any():
+        return WeightedMean(math.nan, math.nan, math.nan, 0)
+    w = 1.0 / errors[ok] ** 2
+    mean = float((w * values[ok]).sum() / w.sum())
+    n = int(ok.sum())
+    reduced = float((w * (values[ok] - mean) ** 2).sum() / (n - 1)) if n > 1 else math.nan
+    scale = max(reduced, 1.0) if scale_by_scatter and n > 1 else 1.0
+    return WeightedMean(mean, float(math.sqrt(scale / w.sum())), reduced, n)
+
+
 def weighted_mean(estimates: list[Estimate]) -> Estimate:
     """Inverse-variance mean of independent estimates; ``n_eff`` adds up."""
-    means = np.array([e.mean for e in estimates], float)
-    errors = np.array([e.error for e in estimates], float)
-    ok = np.isfinite(means) & np.isfinite(errors) & (errors > 0)
-    if not ok.any():
-        return Estimate(math.nan, math.nan)
-    w = 1.0 / errors[ok] ** 2
-    n_eff = float(np.nansum([e.n_eff for e, k in zip(estimates, ok) if k]))
-    return Estimate(float((w * means[ok]).sum() / w.sum()), float(1.0 / math.sqrt(w.sum())),
-                    math.nan, n_eff)
+    found = inverse_variance_mean([e.mean for e in estimates], [e.error for e in estimates])
+    ok = [np.isfinite(e.mean) and np.isfinite(e.error) and e.error > 0 for e in estimates]
+    n_eff = float(np.nansum([e.n_eff for e, k in zip(estimates, ok) if k])) if any(ok) else math.nan
+    return Estimate(found.mean, found.error, math.nan, n_eff)
+
+
+def fit_chance(chi2_dof: float, dof: float, inefficiency: float = 1.0) -> float:
+    """The chance of a χ² at least this large under the fitted law (chi2.sf), with residuals
+    correlated along the points (statistical inefficiency g > 1) counted as dof/g independent
+    ones and χ² scaled alike, which keeps the chance honest (larger); nan without dof."""
+    if not dof or not np.isfinite(chi2_dof):
+        return math.nan
+    g = max(float(inefficiency), 1.0) if np.isfinite(inefficiency) else 1.0
+    return float(_scipy_stats.chi2.sf(chi2_dof * dof / g, dof / g))
+
+
+def family_sigmas(tests: int, false_alarm: float = 0.05) -> float:
+    """How many σ each of ``tests`` two-sided tests must clear for a chance ``false_alarm`` of
+    any false alarm among them (Bonferroni)."""
+    return float(_scipy_stats.norm.isf(false_alarm / 2 / max(int(tests), 1)))

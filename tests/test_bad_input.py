@@ -247,6 +247,12 @@ MORE_CASES = [
     ("status-corrupt-jobs", {"jobs.json": "{"}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
     ("status-jobs-a-list", {"jobs.json": "[]"}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
     ("status-jobs-a-directory", {"jobs.json": None}, ["study", "status", "in/jobs.json"], "jobs.json", {}),
+    # archive
+    ("archive-no-source", {}, ["archive", "in/nothere", "kept"], "in/nothere is not a directory", {}),
+    ("archive-into-itself", {"r/run.json": '{"status": "complete"}'}, ["archive", "in", "in/kept"], "inside", {}),
+    ("archive-empty-destination", {}, ["archive", "in", ""], "destination", {}),
+    ("archive-onto-a-run-in-progress", {"src/one/run.json": '{"status": "complete"}', "dst/one/dump.lammpstrj": "x"},
+     ["archive", "in/src", "in/dst"], "not finished", {}),
 ]
 
 
@@ -289,7 +295,7 @@ def test_the_catalogue_holds_every_class_of_issue_12():
 
 
 #: The whole catalogue, as the README's reliability section counts it.
-CATALOGUE_SIZE = 136
+CATALOGUE_SIZE = 140
 
 
 @pytest.mark.parametrize("kind", ["psg", "pf"])

@@ -102,3 +102,14 @@ def test_a_version_names_its_commit_only_when_it_was_built_from_it():
     assert version_matches("0.1.1.dev3+g1a2b3c4.d20261222", commit)  # built dirty, same commit
     assert not version_matches("0.1.1.dev3+gccd9d3a", commit)  # an editable install made earlier
     assert not version_matches("0.1.1", commit) and not version_matches("0.1.1.dev3+g1a2b3c4", None)
+
+
+def test_a_run_resumed_under_another_commit_says_mixed():
+    from lmpgran.provenance import code_over
+
+    a, b = {"commit": "a" * 40, "dirty": False}, {"commit": "b" * 40, "dirty": True}
+    assert code_over([{"code": a}, {"code": a}], b) == a
+    assert code_over([{"code": a}, {"code": b}], a) == {"commit": "mixed", "dirty": True, "commits": [a["commit"], b["commit"]]}
+    # An entry written before executions recorded their code counts as the finishing process's.
+    assert code_over([{}, {"code": a}], a) == a
+    assert code_over([], b) == b

@@ -6,6 +6,7 @@ import pytest
 
 from lmpgran.report import Plan, reproduce
 from lmpgran.report.machinery import scene_needs
+from lmpgran.rundir.measured import archive
 from lmpgran.study import load_study
 
 pytestmark = pytest.mark.lammps
@@ -68,6 +69,22 @@ def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow
     own = len(load_study(Path(TINY.studies[0]), root=tmp_path / "out" / "study" / "tiny_reproduce").jobs) + 1
     pooled = own + len(load_study(Path(POOLED.studies[1]), root=tmp_path / "out" / "study" / "tiny_pooled").jobs)
     assert f"the {own} runs behind this report" in alone and f"the {pooled} runs behind this report" in text
+
+    # The archive keeps the finished runs without their dumps and checkpoints; the report built
+    # from it alone (a fresh machine, the archive copied back) gives the same numbers.
+    kept = archive(tmp_path / "out", tmp_path / "kept")
+    assert len(kept["runs"]) == pooled
+    bulk = [p for p in (tmp_path / "kept").rglob("*") if p.suffix in (".lammpstrj", ".restart", ".data")]
+    assert bulk == []
+    size = lambda root: sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+    assert size(tmp_path / "kept") < 0.2 * size(tmp_path / "out")
+    rebuilt = reproduce(tmp_path / "kept", plan=POOLED, workers=2, accuracy=False, progress=False).read_text()
+
+    def numbers(report_text):
+        return report_text.split("## Verdicts")[1].split("## Model only")[0]
+
+    assert numbers(rebuilt) == numbers(text)
+    assert not list((tmp_path / "kept").rglob("*.lammpstrj"))  # nothing was run again
 
 
 def test_each_scene_lists_only_what_it_needs():

@@ -68,6 +68,8 @@ def test_every_provenance_field(killed_and_resumed):
                          "core_seconds"}
     assert prov["lmpgran"]["version"] == lmpgran.__version__
     assert {k: prov["lmpgran"][k] for k in ("commit", "dirty")} == git_state(REPO)  # the dirty flag too
+    # Each execution records the code its process started with (the killed one's in its entry).
+    assert [e["code"] for e in prov["executions"]] == [git_state(REPO)] * 2
     assert prov["lammps"]["version"] == 20250722 and "GRANULAR" in prov["lammps"]["packages"]
     assert prov["python"] == ".".join(map(str, sys.version_info[:3]))
     assert prov["libraries"] == {"numpy": numpy.__version__, "scipy": scipy.__version__,

@@ -112,3 +112,28 @@ def test_difference_of_independent_estimates():
     assert d.mean == 0.5 and d.error == pytest.approx(0.5)
     # Welch-Satterthwaite: (0.09 + 0.16)^2 / (0.09^2 / 10 + 0.16^2 / 20) + 1.
     assert d.n_eff == pytest.approx(0.0625 / (0.00081 + 0.00128) + 1)
+
+
+def test_inverse_variance_mean_and_its_scatter_scale():
+    from lmpgran.stats import inverse_variance_mean
+
+    # Two values 1 and 3 with errors 1: mean 2, error 1/√2, χ²/dof = 2 (each 1σ off).
+    found = inverse_variance_mean([1.0, 3.0], [1.0, 1.0])
+    assert found.mean == pytest.approx(2.0) and found.error == pytest.approx(2 ** -0.5)
+    assert found.reduced_chi2 == pytest.approx(2.0) and found.points == 2
+    assert inverse_variance_mean([1.0, 3.0], [1.0, 1.0], scale_by_scatter=True).error == pytest.approx(1.0)
+    # Values within their error bars are not deflated; unusable values are left out.
+    assert inverse_variance_mean([1.0, 1.1, np.nan], [1.0, 1.0, 1.0], scale_by_scatter=True).error == pytest.approx(2 ** -0.5)
+    assert inverse_variance_mean([np.nan], [1.0]).points == 0
+
+
+def test_fit_chance_and_family_sigmas_against_closed_forms():
+    from lmpgran.stats import family_sigmas, fit_chance
+
+    # χ² with 2 dof has the survival function exp(−χ²/2).
+    assert fit_chance(3.0, 2) == pytest.approx(np.exp(-3.0))
+    # Residuals correlated with g = 2: 4 dof count as 2, χ² halved.
+    assert fit_chance(3.0, 4, inefficiency=2.0) == pytest.approx(np.exp(-3.0))
+    assert np.isnan(fit_chance(3.0, 0))
+    assert family_sigmas(1) == pytest.approx(1.959964, abs=1e-6)
+    assert family_sigmas(10) == pytest.approx(2.807034, abs=1e-6)  # two-sided 0.5 % each

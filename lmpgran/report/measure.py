@@ -12,15 +12,17 @@ import pandas as pd
 
 from .. import fmt
 from ..analysis.cluster_strips import REFERENCES, ClusterLengthProfile
-from ..analysis.clusters import JammedClusters, LengthScaling, fit_length_scaling, local_slopes
+from ..analysis.clusters import JammedClusters, LengthScaling, cluster_table, fit_length_scaling, local_slopes
 from ..analysis.contacts import ContactNetwork
 from ..analysis.profiles import read_profiles
 from ..continuum import LocalRheology, compare
 from ..continuum.compare import measured
 from ..continuum.models import cluster, mean_xi
-from ..rundir import RunDir
+from ..rundir import RunDir, read_scene
 from ..rundir.dumps import load, steady_from_time
+from ..rundir.measured import measured as kept_measurement
 from ..simulate.results import steady_frames
+from ..stats import inverse_variance_mean
 from .plans import PAPER
 from .verdicts import judge
 
@@ -35,20 +37,42 @@ FLOWING_FRACTION = 0.5
 CLUSTER_STRIP_WIDTH = 2.0
 
 
+#: The versions of the measurements kept beside each run (lmpgran.rundir.measured): raise one
+#: when what it computes changes, and every kept copy is measured again from its dump.
+JAMMED_CLUSTERS, CONTACT_NETWORK, WALL_CLUSTER_LENGTHS = 1, 1, 1
+
+
+def _jammed_cluster_lengths(directory: Path) -> list[np.ndarray]:
+    """The jammed-cluster lengths of each steady snapshot of a plane-shear run, kept beside it."""
+    run_dir = RunDir(directory)
+
+    def compute(_where):
+        universe = load(run_dir.dump)
+        lengths = JammedClusters(universe.atoms).run(frames=steady_frames(universe, run_dir.record())).results.lengths
+        frame = np.concatenate([np.full(len(x), i) for i, x in enumerate(lengths)]) if lengths else np.zeros(0, int)
+        pooled = np.concatenate([np.ravel(x) for x in lengths]) if lengths else np.zeros(0)
+        return {"lengths": pd.DataFrame({"frame": frame.astype(int), "length": pooled.astype(float)}),
+                "snapshots": len(lengths)}
+
+    kept = kept_measurement(directory, "jammed_clusters", JAMMED_CLUSTERS, compute, needs=(run_dir.dump,))
+    table = kept["lengths"]
+    by_frame = table.groupby("frame")["length"]
+    return [by_frame.get_group(i).to_numpy() if i in by_frame.groups else np.zeros(0)
+            for i in range(int(kept["snapshots"]))]
+
+
 def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     """Per plane-shear run: I, mu, phi (with errors), whether it is steady, and the jammed-cluster
     lengths with both ⟨ℓ⟩ (lmpgran.analysis.clusters.cluster_table)."""
     rows = []
     for directory in job_dirs:
-        run_dir = RunDir(directory)
-        record = run_dir.record()
-        universe = load(run_dir.dump)
-        frames = steady_frames(universe, record)
-        results = JammedClusters(universe.atoms).run(frames=frames).results
-        row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(frames),
-               "lengths": results.lengths, "steady": record.get("transient", {}).get("steady", True)}
+        record = RunDir(directory).record()
+        lengths = _jammed_cluster_lengths(directory)
+        table = cluster_table(lengths)
+        row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(lengths),
+               "lengths": lengths, "steady": record.get("transient", {}).get("steady", True)}
         for per in ("cluster", "grain"):
-            ell = results.table.estimate(per)
+            ell = table.estimate(per)
             row[f"ell_{per}"], row[f"ell_{per}_err"] = ell.mean, ell.error
         for name in ("I", "mu", "phi"):
             row[name] = record["steady"][name]["mean"]
@@ -142,12 +166,11 @@ def plane_shear_prefactor(points: pd.DataFrame) -> ClusterPrefactor | None:
     used = points[points["use"]] if len(points) else points
     if len(used) < 2:
         return None
-    x = np.log(used["ell"].to_numpy(float) * np.sqrt(used["I"].to_numpy(float)))
-    w = (used["ell"].to_numpy(float) / used["ell_err"].to_numpy(float)) ** 2
-    mean = float((w * x).sum() / w.sum())
-    reduced = float((w * (x - mean) ** 2).sum() / (len(x) - 1))
-    error = math.sqrt(max(reduced, 1.0) / w.sum())
-    return ClusterPrefactor(math.exp(mean), math.exp(mean) * error, reduced, len(x))
+    ell = used["ell"].to_numpy(float)
+    found = inverse_variance_mean(np.log(ell * np.sqrt(used["I"].to_numpy(float))),
+                                  used["ell_err"].to_numpy(float) / ell, scale_by_scatter=True)
+    k = math.exp(found.mean)
+    return ClusterPrefactor(k, k * found.error, found.reduced_chi2, found.points)
 
 
 def alpha_from_points(points: pd.DataFrame, runs: pd.DataFrame | None = None) -> AlphaFit:
@@ -268,42 +291,53 @@ def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
     rows, skipped = [], 0
     for directory in job_dirs:
         run_dir = RunDir(directory)
-        if not run_dir.contacts.exists():
+        if read_scene(directory).contact_every is None:
             skipped += 1
             continue
-        record = run_dir.record()
-        universe = load(run_dir.dump)
-        res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
-        row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
-        for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
-                          ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
-            row[key], row[f"{key}_err"] = res[name].mean, res[name].error
-        row["n_eff"] = res["Z"].n_eff
-        rows.append(row)
-    return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
 
+        def compute(_where, run_dir=run_dir):
+            record = run_dir.record()
+            universe = load(run_dir.dump)
+            res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
+            row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
+            for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
+                              ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
+                row[key], row[f"{key}_err"] = float(res[name].mean), float(res[name].error)
+            row["n_eff"] = float(res["Z"].n_eff)
+            return row
+
+        rows.append(kept_measurement(directory, "contact_network", CONTACT_NETWORK, compute,
+                             needs=(run_dir.dump, run_dir.contacts)))
+    return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
 
 
 def wall_cluster_lengths(directory: Path, profile: pd.DataFrame) -> dict[str, pd.DataFrame] | None:
     """⟨ℓ⟩_w(y) of a wall run's steady snapshots (:class:`~lmpgran.analysis.ClusterLengthProfile`
     on the flowing grains, type 1), with the jamming threshold from the whole layer's mean
     relative speed ("global", the paper's) and from each strip's ("strip"); y moved into the
-    strip profile's frame (from the bottom wall's centre line). None without a dump."""
+    strip profile's frame (from the bottom wall's centre line). None for a run without snapshots
+    (or none in its steady window)."""
     run_dir = RunDir(directory)
-    if not run_dir.dump.exists():
+    if read_scene(directory).dump_every is None:
         return None
-    universe = load(run_dir.dump)
-    start = steady_from_time(run_dir.record()) or 0.0
-    times = universe.trajectory.steps * universe.trajectory.timestep
-    frames = np.flatnonzero(times >= start)
-    if frames.size == 0:
+
+    def compute(_where):
+        universe = load(run_dir.dump)
+        start = steady_from_time(run_dir.record()) or 0.0
+        times = universe.trajectory.steps * universe.trajectory.timestep
+        frames = np.flatnonzero(times >= start)
+        if frames.size == 0:
+            return {"snapshots": 0}
+        grains = universe.select_atoms("type 1")
+        out = {reference: ClusterLengthProfile(grains, width=CLUSTER_STRIP_WIDTH, reference=reference,
+                                               shear_rate=0.0).run(frames=frames).results.profile
+               for reference in REFERENCES}
+        return {**out, "snapshots": int(frames.size)}
+
+    kept = kept_measurement(directory, "wall_cluster_lengths", WALL_CLUSTER_LENGTHS, compute, needs=(run_dir.dump,))
+    if not kept["snapshots"]:
         return None
-    grains = universe.select_atoms("type 1")
     offset = float((profile["y_box"] - profile["y"]).iloc[0])
-    out = {}
-    for reference in REFERENCES:
-        found = ClusterLengthProfile(grains, width=CLUSTER_STRIP_WIDTH, reference=reference,
-                                     shear_rate=0.0).run(frames=frames).results.profile
-        out[reference] = found.assign(y=found["y"] - offset)
-    out["global"].attrs["snapshots"] = int(frames.size)
+    out = {reference: kept[reference].assign(y=kept[reference]["y"] - offset) for reference in REFERENCES}
+    out["global"].attrs["snapshots"] = int(kept["snapshots"])
     return out

@@ -3,6 +3,7 @@ Fig. 4, the cluster sizes and α with its finite-size rule."""
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -19,21 +20,30 @@ from ..continuum.rheology import select_rheology
 from ..errors import InputError
 from ..rundir import RunDir
 from ..rundir.dumps import load
+from ..rundir.measured import kept_file, measured
 from ..simulate.results import steady_frames, transient_strain
 from .markdown import table
 from .measure import AlphaFit, contact_network_against_I, cutoff_scaling, state_points
 from .plans import PAPER_I_RANGE
 from .verdicts import judge, z_score
 
+#: The versions of the measurements kept beside the runs (lmpgran.rundir.measured).
+STRIP_KINEMATICS, FIG2_MAPS = 1, 1
 #: F_xy/γ̇ is called homogeneous when every strip is within this fraction of γ̇ (2σ counted).
 HOMOGENEOUS = 0.2
 
 
 def section_fig1(result, figures: Path) -> list[str]:
     stress = result.profiles
-    universe = load(RunDir(result.workdir).dump)
-    frames = steady_frames(universe, result.record)
-    kinematics = StripProfiles(universe.atoms).run(frames=frames).results.profile
+    run_dir = RunDir(result.workdir)
+
+    def compute(_where):
+        universe = load(run_dir.dump)
+        frames = steady_frames(universe, result.record)
+        return {"profile": StripProfiles(universe.atoms).run(frames=frames).results.profile, "snapshots": len(frames)}
+
+    kept = measured(result.workdir, "strip_kinematics", STRIP_KINEMATICS, compute, needs=(run_dir.dump,))
+    kinematics, snapshots = kept["profile"], int(kept["snapshots"])
     rate = result.record["lees_edwards"]["shear_rate"]
     fig, (ax_s, ax_f) = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True, constrained_layout=True)
     for column, label in (("sigma_xx", r"$\sigma_{xx}$"), ("sigma_yy", r"$\sigma_{yy}$"), ("sigma_xy", r"$-\sigma_{xy}$")):
@@ -60,10 +70,10 @@ def section_fig1(result, figures: Path) -> list[str]:
     shear = (f"every strip's F_xy/γ̇ is within {HOMOGENEOUS:g} of 1 at 2σ: the shear is homogeneous, as in the paper"
              if spread <= HOMOGENEOUS else
              f"F_xy/γ̇ ranges over {np.nanmin(ratio):.2f}–{np.nanmax(ratio):.2f} across strips: with these "
-             f"{len(frames)} snapshots the strips' shear rate is not shown homogeneous (the paper's Fig. 1d is)")
+             f"{snapshots} snapshots the strips' shear rate is not shown homogeneous (the paper's Fig. 1d is)")
     return ["", "## Fig. 1(c–d): plane shear at I = 0.01", "",
             f"{scene['grains']} grains, strain {scene['strain']:g} (steady after {transient_strain(result.record):.3g}), "
-            f"strips of about 0.5d averaged over {stress.attrs.get('blocks', '?')} blocks and {len(frames)} snapshots.",
+            f"strips of about 0.5d averaged over {stress.attrs.get('blocks', '?')} blocks and {snapshots} snapshots.",
             f"Layer means: σxx = {stress['sigma_xx'].mean():.3f}, σyy = {stress['sigma_yy'].mean():.3f}, "
             f"−σxy = {-stress['sigma_xy'].mean():.3f} (P = 1); F_xy/γ̇ = {np.nanmean(ratio):.3f}, "
             f"F_yx/γ̇ = {kinematics['F_yx'].mean() / rate:.3f}. The normal stresses are equal; {shear}.", "",
@@ -73,19 +83,27 @@ def section_fig1(result, figures: Path) -> list[str]:
 def section_fig2(sweep: pd.DataFrame, figures: Path) -> list[str]:
     lines = ["", "## Fig. 2: velocity-gradient maps, jammed triplets and vorticity", ""]
     for _, row in sweep.iloc[[0, -1]].iterrows():
-        universe = load(RunDir(row["dir"]).dump)
-        universe.trajectory[-1]
-        rate = universe.trajectory.shear_rate
-        tri = triangulate(universe.atoms, rate)
-        F = velocity_gradient(tri)
-        radius = universe.trajectory.ts.data["radius"]
+        run_dir = RunDir(row["dir"])
+
+        def compute(where, run_dir=run_dir):
+            universe = load(run_dir.dump)
+            universe.trajectory[-1]
+            rate = universe.trajectory.shear_rate
+            tri = triangulate(universe.atoms, rate)
+            F = velocity_gradient(tri)
+            radius = universe.trajectory.ts.data["radius"]
+            analysis_figures.gradient_maps(tri, radius, F, where / "gradients.png", shear_rate=rate)
+            frame = jammed_clusters(tri)
+            analysis_figures.triplet_map(tri, frame.dv_max, frame.jammed, where / "triplets.png")
+            analysis_figures.vorticity_map(tri, radius, vorticity(F), where / "vorticity.png", shear_rate=rate)
+            return {"jammed_fraction": float(frame.jammed.mean())}
+
+        kept = measured(row["dir"], "fig2_maps", FIG2_MAPS, compute, needs=(run_dir.dump,))
         tag = f"I{row['I']:.2g}"
-        analysis_figures.gradient_maps(tri, radius, F, figures / f"fig2_gradients_{tag}.png", shear_rate=rate)
-        frame = jammed_clusters(tri)
-        analysis_figures.triplet_map(tri, frame.dv_max, frame.jammed, figures / f"fig2_triplets_{tag}.png")
-        analysis_figures.vorticity_map(tri, radius, vorticity(F), figures / f"fig2_vorticity_{tag}.png", shear_rate=rate)
+        for name in ("gradients", "triplets", "vorticity"):
+            shutil.copyfile(kept_file(row["dir"], "fig2_maps", f"{name}.png"), figures / f"fig2_{name}_{tag}.png")
         lines += [f"I = {row['I']:.3g} (last snapshot, {row['grains']} grains; "
-                  f"{100 * frame.jammed.mean():.0f}% of triplets jammed):", "",
+                  f"{100 * kept['jammed_fraction']:.0f}% of triplets jammed):", "",
                   f"![gradients](figures/fig2_gradients_{tag}.png)",
                   f"![triplets](figures/fig2_triplets_{tag}.png)",
                   f"![vorticity](figures/fig2_vorticity_{tag}.png)", ""]

@@ -16,7 +16,7 @@ from .. import fmt
 from ..continuum.compare import REGIONS
 from ..errors import InputError
 from ..scenes import read_toml
-from ..stats import mean_over_runs
+from ..stats import family_sigmas, fit_chance, mean_over_runs
 from .markdown import table
 
 #: The relations a claim can state: ours equals the paper's ("="), exceeds it (">"), or is
@@ -76,12 +76,10 @@ def misfit(chi2_dof: float, dof: int | None, law: str, inefficiency: float = 1.0
     (``chi2_dof`` × ``dof``) has a chance below :data:`MISFIT_P` under the law. Residuals
     correlated along the points (statistical inefficiency g > 1) count as dof/g independent ones,
     χ² scaled alike, which keeps the chance honest (larger)."""
-    from scipy.stats import chi2
-
-    if not dof or not np.isfinite(chi2_dof):
+    p = fit_chance(chi2_dof, dof, inefficiency)
+    if not np.isfinite(p):
         return ""
     g = max(float(inefficiency), 1.0) if np.isfinite(inefficiency) else 1.0
-    p = float(chi2.sf(chi2_dof * dof / g, dof / g))
     return (f"{law} does not fit its points: χ²/dof = {fmt.number(chi2_dof, 2)} over {dof} dof"
             + (f", residuals correlated (g = {fmt.number(g, 2)})" if g > 1 else "")
             + (f" (p = {p:.1g} < {MISFIT_P:g})." if p >= 1e-16 else " (p < 1e-16).") if p < MISFIT_P else "")
@@ -91,11 +89,9 @@ def fails_in(runs: dict[str, tuple[float, float]], paper: float, what: str) -> s
     """The runs in which a claim meant to hold in every run fails, or "": each run's value
     against ``paper`` at 2σ for the family (Bonferroni: a 5 % chance of any false alarm over
     all the runs), as "pf-80-a: measured/cap = 1.302 ± 0.022, 14σ from 1"."""
-    from scipy.stats import norm
-
     if not runs:
         return ""
-    limit = float(norm.isf(0.025 / len(runs)))  # SIGMAS' two-sided 5 %, shared among the runs
+    limit = family_sigmas(len(runs))  # SIGMAS' two-sided 5 %, shared among the runs
     failed = [f"{label}: {what} = {fmt.estimate(v, e)}, {abs(v - paper) / e:.2g}σ from {paper:g}"
               for label, (v, e) in runs.items() if np.isfinite(v) and np.isfinite(e) and e > 0
               and abs(v - paper) > limit * e]

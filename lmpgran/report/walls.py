@@ -250,7 +250,8 @@ def _length_figure(label, lengths: dict, fits: dict, scaling, path: Path) -> Non
         if not fit.lower_bound:
             ax.plot(strips["model"], strips["y"], "-", color=colour, lw=1.2,
                     label=f"min(k d/√I, cap) fitted on it, k = {fit.k:.2f}")
-    ax.plot(strips["cap"], strips["y"], ":", color="0.4", label="cap: distance to wall or μ = 0")
+    # The cap as a wide grey band beneath: where a capped law runs along it, both stay visible.
+    ax.plot(strips["cap"], strips["y"], "-", color="0.8", lw=5, zorder=0, label="cap: distance to wall or μ = 0")
     ax.plot(_capped_length(strips, 1.0, 0.5), strips["y"], "--", color="C2", label="the paper's k = 1")
     if scaling is not None:
         ax.plot(_capped_length(strips, scaling.k, scaling.alpha), strips["y"], "-.", color="C4",

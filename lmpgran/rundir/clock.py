@@ -5,6 +5,8 @@ import socket
 import time
 from datetime import datetime, timezone
 
+from ..provenance import process_code_state
+
 
 def utc_now() -> str:
     """The time now, UTC, ISO 8601 (to the millisecond: two executions never share a start)."""
@@ -26,7 +28,8 @@ class ExecutionClock:
         self._started = time.perf_counter()
         self.entry = {"start": utc_now(), "end": None, "wall_seconds": 0.0, "ranks": int(ranks),
                       "core_seconds": 0.0, "first_step": None, "steps_run": 0,
-                      "resumed_from": resumed_from, "host": socket.gethostname(), "outcome": None}
+                      "resumed_from": resumed_from, "host": socket.gethostname(), "outcome": None,
+                      "code": process_code_state()}
         rundir.record_execution(self.entry)
 
     def update(self, step: int | None = None, outcome: str | None = None) -> None:

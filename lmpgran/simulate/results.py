@@ -25,7 +25,7 @@ from ..display import html_table
 from ..errors import InputError, SimulationError
 from .precision import report as precision_report, summary_line
 from ..analysis.profiles import read_profiles
-from ..provenance import environment
+from ..provenance import code_over, environment
 from .kinds import scene_kind
 from ..rundir import DUMP_FILE, RUN_RECORD, RunDir, recorded_scene, utc_now
 from ..scenes import Scene
@@ -92,8 +92,11 @@ def provenance_record(scene: Scene, rundir: RunDir, executed: dict) -> dict:
         "steps_run": executed["steps_run"], "resumed_from": executed["resumed_from"], "host": None,
         "outcome": "complete"}]
     scene_data = rundir.scene_data() or {}
+    here = environment()
+    # The code of every execution, not of the process that happens to write run.json.
+    here["lmpgran"].update(code_over(executions, here["lmpgran"]))
     return {
-        **environment(),
+        **here,
         "command": list(sys.argv),
         "packing_key": scene_data.get("packing_key"),
         "seeds": {"seed": scene.seed},
