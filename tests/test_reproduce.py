@@ -1,12 +1,13 @@
 """`lmpgran reproduce` end to end on a tiny study: every figure and table of the report."""
 import re
+import shutil
 from pathlib import Path
 
 import pytest
 
+from lmpgran import cli
 from lmpgran.report import Plan, reproduce
 from lmpgran.report.machinery import scene_needs
-from lmpgran.rundir.measured import archive
 from lmpgran.study import load_study
 
 pytestmark = pytest.mark.lammps
@@ -45,7 +46,7 @@ POOLED = Plan("tiny-pooled", (str(Path(__file__).parent / "data" / "tiny_reprodu
               calibration_rows=("psg",))
 
 
-def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow(tmp_path):
+def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow(tmp_path, capsys):
     """Two studies in one report (as --paper-size pools medium.toml and paper_size.toml): the
     runs at one I and two sizes meet in the finite-size table and in one P(ℓ) figure; the wall run
     with snapshots gets its ⟨ℓ⟩_w(y); the held-out row is predicted."""
@@ -71,9 +72,13 @@ def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow
     assert f"the {own} runs behind this report" in alone and f"the {pooled} runs behind this report" in text
 
     # The archive keeps the finished runs without their dumps and checkpoints; the report built
-    # from it alone (a fresh machine, the archive copied back) gives the same numbers.
-    kept = archive(tmp_path / "out", tmp_path / "kept")
-    assert len(kept["runs"]) == pooled
+    # from it alone (a fresh machine, the archive copied back) gives the same numbers. It measures
+    # what a report reads from each run's dumps itself (only Fig. 2's maps come from the report).
+    for kept_dir in (tmp_path / "out").rglob("analysis/measured/*"):
+        if kept_dir.name != "fig2_maps":
+            shutil.rmtree(kept_dir)
+    assert cli.main(["archive", str(tmp_path / "out"), str(tmp_path / "kept")]) == 0
+    assert f"archived {pooled} finished run(s)" in capsys.readouterr().out
     bulk = [p for p in (tmp_path / "kept").rglob("*") if p.suffix in (".lammpstrj", ".restart", ".data")]
     assert bulk == []
     size = lambda root: sum(p.stat().st_size for p in root.rglob("*") if p.is_file())

@@ -1,10 +1,10 @@
 """`lmpgran archive SOURCE DEST`: copy the finished runs under SOURCE without their bulk.
 
-Each finished run keeps its records, profiles, costs and the measurements a report read from its
-dumps (lmpgran.rundir.measured); dumps, checkpoints and logs stay behind, so the copy is a few
-percent of the size. A report built from the copy gives the same numbers. Copy an archive back
-into a fresh directory to resume a study or reproduction there: its finished runs are not run
-again.
+Each finished run is first measured as a report reads its dumps (lmpgran.report.measure.
+keep_measurements, kept beside the run); then its records, profiles, costs and those measurements
+are copied, and dumps, checkpoints and logs stay behind, so the copy is a few percent of the size.
+A report built from the copy gives the same numbers. Copy an archive back into a fresh directory
+to resume a study or reproduction there: its finished runs are not run again.
 """
 from __future__ import annotations
 
@@ -23,14 +23,19 @@ def register(subparsers) -> None:
 
 
 def _archive(args) -> int:
+    from ..report.measure import keep_measurements
     from ..rundir.measured import archive
 
-    done = archive(args.source, args.destination)
+    def measure(run: Path) -> None:
+        if (run / "dump.lammpstrj").exists():  # a run from an archive keeps what it kept
+            keep_measurements(run)
+
+    done = archive(args.source, args.destination, measure=measure)
     print(f"archived {len(done['runs'])} finished run(s) into {args.destination} ({done['bytes'] / 1e6:.1f} MB); "
           f"{len(done['skipped'])} already there")
     if done["without_measurements"]:
         shown = ", ".join(str(p.relative_to(args.source)) for p in done["without_measurements"][:3])
         print(f"note: {len(done['without_measurements'])} of them keep no measurement ({shown}"
-              f"{', ...' if len(done['without_measurements']) > 3 else ''}): build the report before archiving "
-              "if it reads their snapshots")
+              f"{', ...' if len(done['without_measurements']) > 3 else ''}): a wall run without snapshots "
+              "needs none; any other has lost its dump and cannot be reported from the copy")
     return 0

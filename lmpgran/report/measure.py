@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .. import fmt
+from ..analysis import StripProfiles
 from ..analysis.cluster_strips import REFERENCES, ClusterLengthProfile
 from ..analysis.clusters import JammedClusters, LengthScaling, cluster_table, fit_length_scaling, local_slopes
 from ..analysis.contacts import ContactNetwork
@@ -21,6 +22,7 @@ from ..continuum.models import cluster, mean_xi
 from ..rundir import RunDir, read_scene
 from ..rundir.dumps import load, steady_from_time
 from ..rundir.measured import measured as kept_measurement
+from ..simulate.kinds import scene_kind
 from ..simulate.results import steady_frames
 from ..stats import inverse_variance_mean
 from .plans import PAPER
@@ -39,10 +41,10 @@ CLUSTER_STRIP_WIDTH = 2.0
 
 #: The versions of the measurements kept beside each run (lmpgran.rundir.measured): raise one
 #: when what it computes changes, and every kept copy is measured again from its dump.
-JAMMED_CLUSTERS, CONTACT_NETWORK, WALL_CLUSTER_LENGTHS = 1, 1, 1
+JAMMED_CLUSTERS, CONTACT_NETWORK, WALL_CLUSTER_LENGTHS, STRIP_KINEMATICS = 1, 1, 1, 1
 
 
-def _jammed_cluster_lengths(directory: Path) -> list[np.ndarray]:
+def jammed_cluster_lengths(directory: Path) -> list[np.ndarray]:
     """The jammed-cluster lengths of each steady snapshot of a plane-shear run, kept beside it."""
     run_dir = RunDir(directory)
 
@@ -67,7 +69,7 @@ def plane_shear_clusters(job_dirs: list[Path]) -> pd.DataFrame:
     rows = []
     for directory in job_dirs:
         record = RunDir(directory).record()
-        lengths = _jammed_cluster_lengths(directory)
+        lengths = jammed_cluster_lengths(directory)
         table = cluster_table(lengths)
         row = {"dir": directory, "grains": record["scene"]["grains"], "snapshots": len(lengths),
                "lengths": lengths, "steady": record.get("transient", {}).get("steady", True)}
@@ -285,41 +287,53 @@ def length_scales(comparison, law=None, A: float = 0.41, draws: int = LENGTH_DRA
     return LengthScales(xi, float(xi_err), ell, float(ell_err), xi / ell, ratio_err, null_xi, null_ell)
 
 
+def contact_network(directory: Path) -> dict | None:
+    """I and the contact network over a plane-shear run's steady snapshots (each ± from
+    lmpgran.stats), kept beside the run; None for a run without a contact dump."""
+    run_dir = RunDir(directory)
+    if read_scene(directory).contact_every is None:
+        return None
+
+    def compute(_where):
+        record = run_dir.record()
+        universe = load(run_dir.dump)
+        res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
+        row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
+        for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
+                          ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
+            row[key], row[f"{key}_err"] = float(res[name].mean), float(res[name].error)
+        row["n_eff"] = float(res["Z"].n_eff)
+        return row
+
+    return kept_measurement(directory, "contact_network", CONTACT_NETWORK, compute,
+                            needs=(run_dir.dump, run_dir.contacts))
+
+
 def contact_network_against_I(job_dirs: list[Path]) -> tuple[pd.DataFrame, int]:
-    """Per plane-shear run with a contact dump: I and the contact network over its steady
-    snapshots (each ± from lmpgran.stats); and how many runs had no contact dump."""
-    rows, skipped = [], 0
-    for directory in job_dirs:
-        run_dir = RunDir(directory)
-        if read_scene(directory).contact_every is None:
-            skipped += 1
-            continue
-
-        def compute(_where, run_dir=run_dir):
-            record = run_dir.record()
-            universe = load(run_dir.dump)
-            res = ContactNetwork(universe.atoms, run_dir.contacts).run(frames=steady_frames(universe, record)).results
-            row = {"I": record["steady"]["I"]["mean"], "frames": len(res.per_frame)}
-            for name, key in (("Z", "Z"), ("Z_nr", "Z_nr"), ("rattler_fraction", "rattlers"), ("anisotropy", "a"),
-                              ("direction", "θ_F (°)"), ("mean_force", "⟨f⟩")):
-                row[key], row[f"{key}_err"] = float(res[name].mean), float(res[name].error)
-            row["n_eff"] = float(res["Z"].n_eff)
-            return row
-
-        rows.append(kept_measurement(directory, "contact_network", CONTACT_NETWORK, compute,
-                             needs=(run_dir.dump, run_dir.contacts)))
+    """Per plane-shear run with a contact dump, :func:`contact_network`; and how many runs had
+    no contact dump."""
+    rows = [row for row in map(contact_network, job_dirs) if row is not None]
+    skipped = len(job_dirs) - len(rows)
     return pd.DataFrame(rows).sort_values("I").reset_index(drop=True) if rows else pd.DataFrame(), skipped
 
 
-def wall_cluster_lengths(directory: Path, profile: pd.DataFrame) -> dict[str, pd.DataFrame] | None:
-    """⟨ℓ⟩_w(y) of a wall run's steady snapshots (:class:`~lmpgran.analysis.ClusterLengthProfile`
-    on the flowing grains, type 1), with the jamming threshold from the whole layer's mean
-    relative speed ("global", the paper's) and from each strip's ("strip"); y moved into the
-    strip profile's frame (from the bottom wall's centre line). None for a run without snapshots
-    (or none in its steady window)."""
+def strip_kinematics(directory: Path) -> tuple[pd.DataFrame, int]:
+    """The velocity-gradient strips (:class:`~lmpgran.analysis.StripProfiles`) of a plane-shear
+    run's steady snapshots, and how many snapshots (Fig. 1d), kept beside the run."""
     run_dir = RunDir(directory)
-    if read_scene(directory).dump_every is None:
-        return None
+
+    def compute(_where):
+        universe = load(run_dir.dump)
+        frames = steady_frames(universe, run_dir.record())
+        return {"profile": StripProfiles(universe.atoms).run(frames=frames).results.profile, "snapshots": len(frames)}
+
+    kept = kept_measurement(directory, "strip_kinematics", STRIP_KINEMATICS, compute, needs=(run_dir.dump,))
+    return kept["profile"], int(kept["snapshots"])
+
+
+def _wall_cluster_profile(directory: Path) -> dict:
+    """:func:`wall_cluster_lengths` in the box's frame, as kept beside the run."""
+    run_dir = RunDir(directory)
 
     def compute(_where):
         universe = load(run_dir.dump)
@@ -334,10 +348,42 @@ def wall_cluster_lengths(directory: Path, profile: pd.DataFrame) -> dict[str, pd
                for reference in REFERENCES}
         return {**out, "snapshots": int(frames.size)}
 
-    kept = kept_measurement(directory, "wall_cluster_lengths", WALL_CLUSTER_LENGTHS, compute, needs=(run_dir.dump,))
+    return kept_measurement(directory, "wall_cluster_lengths", WALL_CLUSTER_LENGTHS, compute, needs=(run_dir.dump,))
+
+
+def wall_cluster_lengths(directory: Path, profile: pd.DataFrame) -> dict[str, pd.DataFrame] | None:
+    """⟨ℓ⟩_w(y) of a wall run's steady snapshots (:class:`~lmpgran.analysis.ClusterLengthProfile`
+    on the flowing grains, type 1), with the jamming threshold from the whole layer's mean
+    relative speed ("global", the paper's) and from each strip's ("strip"); y moved into the
+    strip profile's frame (from the bottom wall's centre line). None for a run without snapshots
+    (or none in its steady window)."""
+    if read_scene(directory).dump_every is None:
+        return None
+    kept = _wall_cluster_profile(directory)
     if not kept["snapshots"]:
         return None
     offset = float((profile["y_box"] - profile["y"]).iloc[0])
     out = {reference: kept[reference].assign(y=kept[reference]["y"] - offset) for reference in REFERENCES}
     out["global"].attrs["snapshots"] = int(kept["snapshots"])
     return out
+
+
+def keep_measurements(directory: Path) -> list[str]:
+    """Measure and keep, beside a finished run, what a report reads from its dumps that does not
+    depend on the report's choice of runs (lmpgran.rundir.measured): a plane shear's jammed
+    clusters, its contact network and, with stress strips, its strip kinematics; a wall flow's
+    ⟨ℓ⟩_w(y). The names kept (Fig. 2's maps are kept only where a report drew them)."""
+    scene = read_scene(directory)
+    if scene.dump_every is None:
+        return []
+    if not scene_kind(scene).homogeneous:
+        _wall_cluster_profile(directory)
+        return ["wall_cluster_lengths"]
+    jammed_cluster_lengths(directory)
+    kept = ["jammed_clusters"]
+    if contact_network(directory) is not None:
+        kept.append("contact_network")
+    if scene.profile_every is not None:
+        strip_kinematics(directory)
+        kept.append("strip_kinematics")
+    return kept

@@ -11,7 +11,6 @@ import numpy as np
 import pandas as pd
 
 from .. import fmt
-from ..analysis import StripProfiles
 from ..analysis import figures as analysis_figures
 from ..analysis.clusters import jammed_clusters
 from ..analysis.kinematics import velocity_gradient, vorticity
@@ -21,29 +20,22 @@ from ..errors import InputError
 from ..rundir import RunDir
 from ..rundir.dumps import load
 from ..rundir.measured import kept_file, measured
-from ..simulate.results import steady_frames, transient_strain
+from ..simulate.results import transient_strain
 from .markdown import table
-from .measure import AlphaFit, contact_network_against_I, cutoff_scaling, state_points
+from .measure import AlphaFit, contact_network_against_I, cutoff_scaling, state_points, strip_kinematics
 from .plans import PAPER_I_RANGE
 from .verdicts import judge, z_score
 
 #: The versions of the measurements kept beside the runs (lmpgran.rundir.measured).
-STRIP_KINEMATICS, FIG2_MAPS = 1, 1
+#: (Fig. 2's maps: only where a report draws them, so kept here, not by measure.keep_measurements.)
+FIG2_MAPS = 1
 #: F_xy/γ̇ is called homogeneous when every strip is within this fraction of γ̇ (2σ counted).
 HOMOGENEOUS = 0.2
 
 
 def section_fig1(result, figures: Path) -> list[str]:
     stress = result.profiles
-    run_dir = RunDir(result.workdir)
-
-    def compute(_where):
-        universe = load(run_dir.dump)
-        frames = steady_frames(universe, result.record)
-        return {"profile": StripProfiles(universe.atoms).run(frames=frames).results.profile, "snapshots": len(frames)}
-
-    kept = measured(result.workdir, "strip_kinematics", STRIP_KINEMATICS, compute, needs=(run_dir.dump,))
-    kinematics, snapshots = kept["profile"], int(kept["snapshots"])
+    kinematics, snapshots = strip_kinematics(result.workdir)
     rate = result.record["lees_edwards"]["shear_rate"]
     fig, (ax_s, ax_f) = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True, constrained_layout=True)
     for column, label in (("sigma_xx", r"$\sigma_{xx}$"), ("sigma_yy", r"$\sigma_{yy}$"), ("sigma_xy", r"$-\sigma_{xy}$")):

@@ -122,16 +122,18 @@ def _kept_files(run: Path) -> list[Path]:
     return files
 
 
-def archive(source: str | Path, destination: str | Path) -> dict:
+def archive(source: str | Path, destination: str | Path, *, measure: Callable[[Path], object] | None = None) -> dict:
     """Copy every finished run under ``source`` to the same place under ``destination``,
     keeping only :data:`KEPT`, the step results and the kept measurements (and the
-    :data:`KEPT_BESIDE` files of ``source``). A run already finished in ``destination`` is left
-    as it is; one there but not finished (a run in progress) is an InputError, before anything
-    is copied. Copying an archive back into a fresh directory resumes a study there.
+    :data:`KEPT_BESIDE` files of ``source``). ``measure(run)``, if given, is called on each run
+    to be copied, before its files are (to keep what a report will read from its dumps). A run
+    already finished in ``destination`` is left as it is; one there but not finished (a run in
+    progress) is an InputError, before anything is copied. Copying an archive back into a fresh
+    directory resumes a study there.
 
     Returns ``{"runs", "skipped", "bytes", "without_measurements"}``: the runs copied, those
-    already there, the bytes written, and the runs copied that keep no measurement (a report
-    from the archive needs the dumps of those, unless they are wall runs without snapshots).
+    already there, the bytes written, and the runs copied that keep no measurement (wall runs
+    without snapshots keep none; a plane shear without any cannot be reported from the copy).
     """
     source, destination = Path(source), Path(destination)
     if not source.is_dir():
@@ -152,6 +154,8 @@ def archive(source: str | Path, destination: str | Path) -> dict:
             copy.append(run)
     written, bare = 0, []
     for run in copy:
+        if measure is not None:
+            measure(run)
         files = _kept_files(run)
         if not (run / "analysis" / MEASURED_DIR).is_dir():
             bare.append(run)
