@@ -83,5 +83,10 @@ def test_the_archive_keeps_records_and_measurements_not_bulk(run, tmp_path):
     (tmp_path / "busy" / "one" / "dump.lammpstrj").write_text("running\n")
     with pytest.raises(InputError, match="not finished"):
         archive(tmp_path / "runs", tmp_path / "busy")
+    # A copy cut short (no run.json yet) is completed, not refused.
+    (tmp_path / "cut" / "one").mkdir(parents=True)
+    (tmp_path / "cut" / "one" / "thermo.dat").write_text("half")
+    assert [p.name for p in archive(tmp_path / "runs", tmp_path / "cut")["runs"]] == ["one"]
+    assert (tmp_path / "cut" / "one" / "thermo.dat").read_text() == (run / "thermo.dat").read_text()
     with pytest.raises(InputError, match="inside"):
         archive(tmp_path / "runs", tmp_path / "runs" / "sub")

@@ -31,8 +31,8 @@ def _archive(args) -> int:
             keep_measurements(run)
 
     done = archive(args.source, args.destination, measure=measure)
-    print(f"archived {len(done['runs'])} finished run(s) into {args.destination} ({done['bytes'] / 1e6:.1f} MB); "
-          f"{len(done['skipped'])} already there")
+    print(f"archived {len(done['runs'])} finished run(s) into {args.destination}: {done['bytes'] / 1e6:.3g} MB "
+          f"of their {done['source_bytes'] / 1e6:.3g} MB; {len(done['skipped'])} already there")
     if done["without_measurements"]:
         shown = ", ".join(str(p.relative_to(args.source)) for p in done["without_measurements"][:3])
         print(f"note: {len(done['without_measurements'])} of them keep no measurement ({shown}"

@@ -103,6 +103,9 @@ def kept_file(run: Path, name: str, filename: str) -> Path:
 #: measurements. Dumps, checkpoints, the packing and the LAMMPS logs stay behind.
 KEPT = ("scene.json", "deck.lmp", "run.json", "thermo.dat", "profiles.parquet", "executions.json",
         "task.json", "task.log")
+#: Files that only a run itself writes: a target holding one is a run, not a copy cut short
+#: (which holds only kept files, no run.json, and is completed by the next archive).
+RUNNING = (".lock", "dump.lammpstrj", "log.lammps", "checkpoint.a.restart", "checkpoint.b.restart", "packing.data")
 #: Files of an output directory outside any run that a report reads (the stated causes).
 KEPT_BESIDE = ("causes.toml",)
 
@@ -131,8 +134,9 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
     progress) is an InputError, before anything is copied. Copying an archive back into a fresh
     directory resumes a study there.
 
-    Returns ``{"runs", "skipped", "bytes", "without_measurements"}``: the runs copied, those
-    already there, the bytes written, and the runs copied that keep no measurement (wall runs
+    Returns ``{"runs", "skipped", "bytes", "source_bytes", "without_measurements"}``: the runs
+    copied, those already there, the bytes written and those the copied runs hold (measured
+    before copying), and the runs copied that keep no measurement (wall runs
     without snapshots keep none; a plane shear without any cannot be reported from the copy).
     """
     source, destination = Path(source), Path(destination)
@@ -147,12 +151,13 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
         target = destination / run.relative_to(source)
         if _finished(target):
             skipped.append(run)
-        elif target.exists() and any(target.iterdir()):
+        elif any((target / name).exists() for name in RUNNING):
             raise InputError(f"archive: {target} holds a run that is not finished; let it finish or remove "
                              f"it, then archive again (nothing was copied)")
         else:
             copy.append(run)
     written, bare = 0, []
+    whole = sum(f.stat().st_size for run in copy for f in run.rglob("*") if f.is_file())
     for run in copy:
         if measure is not None:
             measure(run)
@@ -171,4 +176,4 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
             destination.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source / name, destination / name)
             written += (source / name).stat().st_size
-    return {"runs": copy, "skipped": skipped, "bytes": written, "without_measurements": bare}
+    return {"runs": copy, "skipped": skipped, "bytes": written, "source_bytes": whole, "without_measurements": bare}
