@@ -89,6 +89,7 @@ def test_a_pooled_plan_compares_box_sizes_and_measures_clusters_in_the_wall_flow
         return report_text.split("## Verdicts")[1].split("## Model only")[0]
 
     assert numbers(rebuilt) == numbers(text)
+    assert "are archived copies (`lmpgran archive`)" in rebuilt and "archived copies" not in text
     assert not list((tmp_path / "kept").rglob("*.lammpstrj"))  # nothing was run again
 
 

@@ -19,7 +19,7 @@ from ..continuum import fit_local
 from ..continuum.rheology import fit_rheology, select_rheology
 from ..errors import InputError
 from ..provenance import __version__, git_state, version_matches
-from ..rundir import RUN_RECORD, write_text
+from ..rundir import DUMP_FILE, RUN_RECORD, read_scene, write_text
 from ..simulate.results import result_of
 from ..study import run_complete
 from .machinery import describe_cost, run_cost, section_accuracy, section_provenance, section_scene_needs
@@ -216,6 +216,10 @@ def reproduce(out: str | Path, *, plan: Plan = QUICK, workers: int = 2, run: boo
     cost = run_cost(records)
     tail += ["", f"Cost: {describe_cost(cost)}; this report took {time.perf_counter() - started:.0f} s to build, "
                  "reusing the runs already finished here."]
+    archived = [p for p in paths if read_scene(p.parent).dump_every is not None and not (p.parent / DUMP_FILE).exists()]
+    if archived:
+        tail += ["", f"{len(archived)} of the {len(paths)} runs are archived copies (`lmpgran archive`): their "
+                     "snapshots were measured where they ran, and those kept measurements are what this report read."]
     tail += section_provenance(records)
     commit = (state["commit"] or "no commit")[:12] + (" (dirty)" if state["dirty"] else "")
     head = [f"# lmpgran reproduction of Kharel & Rognon ({plan.name})", "",
