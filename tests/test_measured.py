@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from lmpgran.errors import InputError
-from lmpgran.rundir.measured import archive, kept_file, measured
+from lmpgran.rundir.measured import archive, kept_file, kept_measurement as measured
 
 
 @pytest.fixture

@@ -21,7 +21,7 @@ from ..continuum.compare import measured
 from ..continuum.models import cluster, mean_xi
 from ..rundir import RunDir, read_scene
 from ..rundir.dumps import load, steady_from_time
-from ..rundir.measured import measured as kept_measurement
+from ..rundir.measured import kept_measurement
 from ..simulate.kinds import scene_kind
 from ..simulate.results import steady_frames
 from ..stats import inverse_variance_mean

@@ -19,7 +19,7 @@ from ..continuum.rheology import select_rheology
 from ..errors import InputError
 from ..rundir import RunDir
 from ..rundir.dumps import load
-from ..rundir.measured import kept_file, measured
+from ..rundir.measured import kept_file, kept_measurement
 from ..simulate.results import transient_strain
 from .markdown import table
 from .measure import AlphaFit, contact_network_against_I, cutoff_scaling, state_points, strip_kinematics
@@ -90,7 +90,7 @@ def section_fig2(sweep: pd.DataFrame, figures: Path) -> list[str]:
             analysis_figures.vorticity_map(tri, radius, vorticity(F), where / "vorticity.png", shear_rate=rate)
             return {"jammed_fraction": float(frame.jammed.mean())}
 
-        kept = measured(row["dir"], "fig2_maps", FIG2_MAPS, compute, needs=(run_dir.dump,))
+        kept = kept_measurement(row["dir"], "fig2_maps", FIG2_MAPS, compute, needs=(run_dir.dump,))
         tag = f"I{row['I']:.2g}"
         for name in ("gradients", "triplets", "vorticity"):
             shutil.copyfile(kept_file(row["dir"], "fig2_maps", f"{name}.png"), figures / f"fig2_{name}_{tag}.png")

@@ -1,7 +1,7 @@
 """Measurements kept beside a finished run, and the archive of runs without their bulk.
 
 A report reads each run's dumps (the jammed clusters of every snapshot, the contact network,
-a wall flow's ⟨ℓ⟩_w(y)); those dumps hold almost all of a run's bytes. :func:`measured` computes
+a wall flow's ⟨ℓ⟩_w(y)); those dumps hold almost all of a run's bytes. :func:`kept_measurement` computes
 such a measurement once and keeps it in ``analysis/measured/<name>/`` (its tables as Parquet,
 its numbers and the tables' attrs in ``values.json``, any figure it drew beside them), keyed by
 the run's ``run.json`` and the measurement's version. :func:`archive` then copies finished runs
@@ -50,7 +50,7 @@ def _load(where: Path, stored: dict) -> Value:
     return value
 
 
-def measured(run: Path, name: str, version: int, compute: Callable[[Path], Value], *,
+def kept_measurement(run: Path, name: str, version: int, compute: Callable[[Path], Value], *,
              needs: tuple[Path, ...] = ()) -> Value:
     """The measurement ``name`` of the finished run in ``run``: kept, or computed and kept.
 
@@ -92,7 +92,7 @@ def measured(run: Path, name: str, version: int, compute: Callable[[Path], Value
 
 
 def kept_file(run: Path, name: str, filename: str) -> Path:
-    """A file that the measurement ``name`` of ``run`` drew (call after :func:`measured`)."""
+    """A file that the measurement ``name`` of ``run`` drew (call after :func:`kept_measurement`)."""
     return Path(run) / "analysis" / MEASURED_DIR / name / filename
 
 
