@@ -24,10 +24,11 @@ def register(subparsers) -> None:
 
 def _archive(args) -> int:
     from ..report.measure import keep_measurements
+    from ..rundir import RunDir
     from ..rundir.measured import archive
 
     def measure(run: Path) -> None:
-        if (run / "dump.lammpstrj").exists():  # a run from an archive keeps what it kept
+        if RunDir(run).dump.exists():  # a run from an archive keeps what it kept
             keep_measurements(run)
 
     done = archive(args.source, args.destination, measure=measure)

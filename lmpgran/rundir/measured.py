@@ -22,6 +22,8 @@ from typing import Callable
 import pandas as pd
 
 from ..errors import InputError
+from . import (ANALYSIS_DIR, CHECKPOINTS, DECK_NAME, DUMP_FILE, EXECUTIONS_FILE, LOCK_FILE, LOG_FILE,
+               PACKING_DATA, PROFILES_FILE, RUN_RECORD, SCENE_FILE, TASK_LOG, TASK_STATE, THERMO_FILE)
 from .files import read_json, sha256, write_json
 
 MEASURED_DIR = "measured"
@@ -63,11 +65,11 @@ def kept_measurement(run: Path, name: str, version: int, compute: Callable[[Path
     from ..provenance import code_state
 
     run = Path(run)
-    record = run / "run.json"
+    record = run / RUN_RECORD
     if not record.is_file():
         raise InputError(f"{run}: not a finished run (no run.json); nothing to measure")
     key = {"measurement": name, "version": int(version), "run_json": sha256(record)}
-    where = run / "analysis" / MEASURED_DIR / name
+    where = run / ANALYSIS_DIR / MEASURED_DIR / name
     stored = read_json(where / VALUES)
     if isinstance(stored, dict) and all(stored.get(k) == v for k, v in key.items()):
         return _load(where, stored)
@@ -93,7 +95,7 @@ def kept_measurement(run: Path, name: str, version: int, compute: Callable[[Path
 
 def kept_file(run: Path, name: str, filename: str) -> Path:
     """A file that the measurement ``name`` of ``run`` drew (call after :func:`kept_measurement`)."""
-    return Path(run) / "analysis" / MEASURED_DIR / name / filename
+    return Path(run) / ANALYSIS_DIR / MEASURED_DIR / name / filename
 
 
 # ---- the archive --------------------------------------------------------------------------------
@@ -101,23 +103,22 @@ def kept_file(run: Path, name: str, filename: str) -> Path:
 #: What an archived run keeps: what it was (scene, deck), what it gave (run.json, thermo, strip
 #: profiles), what it cost (executions), its study task and step results, and the kept
 #: measurements. Dumps, checkpoints, the packing and the LAMMPS logs stay behind.
-KEPT = ("scene.json", "deck.lmp", "run.json", "thermo.dat", "profiles.parquet", "executions.json",
-        "task.json", "task.log")
+KEPT = (SCENE_FILE, DECK_NAME, RUN_RECORD, THERMO_FILE, PROFILES_FILE, EXECUTIONS_FILE, TASK_STATE, TASK_LOG)
 #: Files that only a run itself writes: a target holding one is a run, not a copy cut short
 #: (which holds only kept files, no run.json, and is completed by the next archive).
-RUNNING = (".lock", "dump.lammpstrj", "log.lammps", "checkpoint.a.restart", "checkpoint.b.restart", "packing.data")
+RUNNING = (LOCK_FILE, DUMP_FILE, LOG_FILE, *CHECKPOINTS, PACKING_DATA)
 #: Files of an output directory outside any run that a report reads (the stated causes).
 KEPT_BESIDE = ("causes.toml",)
 
 
 def _finished(run: Path) -> bool:
-    record = read_json(run / "run.json")
+    record = read_json(run / RUN_RECORD)
     return isinstance(record, dict) and record.get("status") == "complete"
 
 
 def _kept_files(run: Path) -> list[Path]:
     files = [run / name for name in KEPT if (run / name).is_file()]
-    analysis = run / "analysis"
+    analysis = run / ANALYSIS_DIR
     if analysis.is_dir():
         files += sorted(analysis.glob("*.json"))
         files += sorted(p for p in (analysis / MEASURED_DIR).rglob("*")
@@ -144,7 +145,7 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
         raise InputError(f"archive: {source} is not a directory")
     if destination.resolve() == source.resolve() or source.resolve() in destination.resolve().parents:
         raise InputError(f"archive: the destination {destination} is inside {source}; give another directory")
-    runs = sorted(p.parent for p in source.rglob("run.json")
+    runs = sorted(p.parent for p in source.rglob(RUN_RECORD)
                   if _finished(p.parent) and not any(part.startswith(".") for part in p.relative_to(source).parts))
     copy, skipped = [], []
     for run in runs:
@@ -162,10 +163,10 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
         if measure is not None:
             measure(run)
         files = _kept_files(run)
-        if not (run / "analysis" / MEASURED_DIR).is_dir():
+        if not (run / ANALYSIS_DIR / MEASURED_DIR).is_dir():
             bare.append(run)
         # run.json last: a copy cut short is not a finished run.
-        files.sort(key=lambda p: p.name == "run.json")
+        files.sort(key=lambda p: p.name == RUN_RECORD)
         for path in files:
             target = destination / path.relative_to(source)
             target.parent.mkdir(parents=True, exist_ok=True)
