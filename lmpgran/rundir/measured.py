@@ -23,7 +23,7 @@ import pandas as pd
 
 from ..errors import InputError
 from . import (ANALYSIS_DIR, CHECKPOINTS, DECK_NAME, DUMP_FILE, EXECUTIONS_FILE, LOCK_FILE, LOG_FILE,
-               PACKING_DATA, PROFILES_FILE, RUN_RECORD, SCENE_FILE, TASK_LOG, TASK_STATE, THERMO_FILE)
+               PACKING_DATA, PROFILES_FILE, RUN_RECORD, SCENE_FILE, TASK_LOG, TASK_STATE, THERMO_FILE, RunDir)
 from .files import read_json, sha256, write_json
 
 MEASURED_DIR = "measured"
@@ -111,11 +111,6 @@ RUNNING = (LOCK_FILE, DUMP_FILE, LOG_FILE, *CHECKPOINTS, PACKING_DATA)
 KEPT_BESIDE = ("causes.toml",)
 
 
-def _finished(run: Path) -> bool:
-    record = read_json(run / RUN_RECORD)
-    return isinstance(record, dict) and record.get("status") == "complete"
-
-
 def _kept_files(run: Path) -> list[Path]:
     files = [run / name for name in KEPT if (run / name).is_file()]
     analysis = run / ANALYSIS_DIR
@@ -146,11 +141,11 @@ def archive(source: str | Path, destination: str | Path, *, measure: Callable[[P
     if destination.resolve() == source.resolve() or source.resolve() in destination.resolve().parents:
         raise InputError(f"archive: the destination {destination} is inside {source}; give another directory")
     runs = sorted(p.parent for p in source.rglob(RUN_RECORD)
-                  if _finished(p.parent) and not any(part.startswith(".") for part in p.relative_to(source).parts))
+                  if RunDir(p.parent).is_complete() and not any(part.startswith(".") for part in p.relative_to(source).parts))
     copy, skipped = [], []
     for run in runs:
         target = destination / run.relative_to(source)
-        if _finished(target):
+        if RunDir(target).is_complete():
             skipped.append(run)
         elif any((target / name).exists() for name in RUNNING):
             raise InputError(f"archive: {target} holds a run that is not finished; let it finish or remove "
