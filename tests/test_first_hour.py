@@ -123,6 +123,26 @@ def test_measured_rate_is_the_median_of_finished_runs(tmp_path):
     assert n == 3 and rate == pytest.approx(2e6 * cost.PROFILE_COST)
 
 
+def test_each_scene_kind_has_its_own_measured_rate(tmp_path):
+    # Two plane shears and a wall flow (profiles: plain rate x PROFILE_COST) in two roots.
+    _finished(tmp_path / "a" / "ps1", 2e6, kind="plane-shear")
+    _finished(tmp_path / "a" / "ps2", 3e6, kind="plane-shear")
+    _finished(tmp_path / "b" / "pf", 2e6, ranks=1, kind="pf", profile_time=50.0)
+    roots = [tmp_path / "a", tmp_path / "b", tmp_path / "missing"]
+    assert cost.measured_rate(roots, kind="plane-shear") == (2.5e6, 2)
+    assert cost.measured_rate(roots, kind="pf") == (pytest.approx(2e6 * cost.PROFILE_COST), 1)
+    # A kind with no finished run takes the median over every kind: of 2e6, 3e6 and 2.94e6.
+    assert cost.measured_rate(roots, kind="psg") == (pytest.approx(2e6 * cost.PROFILE_COST), 3)
+    rates, n = cost.measured_rates(roots)
+    assert n == 3 and rates["psg"] == pytest.approx(2e6 * cost.PROFILE_COST) and rates["plane-shear"] == 2.5e6
+    assert cost.rate_text(rates, {"plane-shear"}) == "2.5e+06"
+    assert cost.rate_text(rates, {"plane-shear", "pf"}) == "2.5e+06 (plane-shear), 2.94e+06 (pf)"
+    # A job is priced at its own kind's rate.
+    scene = PlaneShear(grains=500, strain=1.0)
+    assert cost.rate_for(scene, rates) == 2.5e6 and cost.rate_for(scene, 4e6) == 4e6
+    assert cost.measured_rates(tmp_path / "missing") == ({kind: cost.ATOM_STEPS_PER_CORE_SECOND for kind in rates}, 0)
+
+
 def test_profiles_cost_more():
     plain = PlaneShear(grains=500, strain=1.0)
     profiled = PlaneShear(grains=500, strain=1.0, profile_strain=0.2)

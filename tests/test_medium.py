@@ -70,7 +70,7 @@ def test_medium_holds_all_eight_table1_rows(medium):
 def test_medium_estimate_fits_90_minutes_on_two_cores(medium):
     cost = plan_estimate(MEDIUM, [medium], workers=2)
     assert cost["unfinished"] == cost["jobs"] == len(medium.jobs)
-    assert cost["rate"] <= 4.8e6  # the current deck measured 4.62e6 at 10k grains, 4.80e6 at 2.5k
+    assert max(cost["rate"].values()) <= 4.8e6 and not cost["measured_runs"]  # the current deck measured 4.62e6 at 10k grains, 4.80e6 at 2.5k
     assert cost["wall_hours"] <= 1.5
     assert cost["wall_hours"] >= cost["core_hours"] / 2
 

@@ -8,7 +8,7 @@ import dataclasses
 
 import pytest
 
-from lmpgran.report import PAPER_SIZE, case_of, plan_estimate, plan_studies, workflow
+from lmpgran.report import PAPER_SIZE, case_of, describe_estimate, plan_estimate, plan_studies, workflow
 from lmpgran.scenes.presets import TABLE_1
 
 ALPHA_I = (2e-3, 5e-3, 1e-2)
@@ -66,3 +66,22 @@ def test_the_estimate_counts_both_studies(studies):
     cost = plan_estimate(PAPER_SIZE, studies, workers=2)
     assert cost["jobs"] == sum(len(study.jobs) for study in studies) == cost["unfinished"]
     assert cost["wall_hours"] >= cost["core_hours"] / 2
+
+
+def test_the_estimate_prices_each_kind_at_its_measured_speed(tmp_path):
+    """Once a plane shear has finished, the unfinished plane shears are priced at its speed and
+    the wall flows, with no finished run of their own, at the same median (all kinds)."""
+    import json
+
+    studies = plan_studies(PAPER_SIZE, tmp_path)
+    before = plan_estimate(PAPER_SIZE, studies, workers=2)
+    assert before["measured_runs"] == 0
+    done = studies[0].root / "jobs" / "finished-elsewhere"
+    done.mkdir(parents=True)
+    rate = PAPER_SIZE.rate / 2
+    (done / "run.json").write_text(json.dumps({"status": "complete", "atom_steps_per_second": rate, "ranks": 1,
+                                               "scene": {"kind": "plane-shear"}}))
+    after = plan_estimate(PAPER_SIZE, studies, workers=2)
+    assert after["measured_runs"] == 1 and set(after["rate"].values()) == {rate}
+    assert after["core_hours"] == pytest.approx(2 * before["core_hours"])
+    assert "at 2.3e+06 atom-steps/s per core (medians of 1 finished run(s)" in describe_estimate(after)

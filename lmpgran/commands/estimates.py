@@ -30,7 +30,7 @@ def announce(scene, workdir: Path, *, ranks: int, yes: bool, steps: int | None =
     """Print the estimated core-hours and wall time of running ``scene`` (or ``steps`` of it),
     from the speeds of the finished runs beside ``workdir`` (a run to a precision: its first length
     and its cap); refuse a first length over an hour unless ``yes``."""
-    rate, measured = measured_rate(Path(workdir).parent)
+    rate, measured = measured_rate(Path(workdir).parent, kind=scene.kind)
     cost = run_cost(scene, ranks=ranks, rate=rate, steps=steps)
     source = (f"the median of {measured} finished run(s) in {Path(workdir).parent}" if measured
               else "the rate measured on the reference machine (docs/hpc.md)")

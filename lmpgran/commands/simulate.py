@@ -312,7 +312,7 @@ def _demo(args) -> int:
     ranks = min(2, os.cpu_count() or 1)  # MPI over the cores a laptop or CI machine has
     scenes = [PlaneShear(grains=DEMO_GRAINS, inertial_number=i, strain=s) for i, s in DEMO_SWEEP]
     todo = [sc for sc, (i, _) in zip(scenes, DEMO_SWEEP) if not RunDir(args.out / f"I{i:g}").is_complete()]
-    rate, _ = measured_rate(args.out)
+    rate, _ = measured_rate(args.out, kind=PlaneShear.kind)
     wall = sum(run_cost(sc, ranks=ranks, rate=rate)["wall_seconds"] for sc in todo)
     print(f"estimate: about {duration(wall)} of simulation for the {len(todo)} run(s) not done yet, on "
           f"{ranks} rank(s), plus the packing and start-up (179 s in all, measured on 2 cores)\n")

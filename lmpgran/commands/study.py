@@ -214,15 +214,16 @@ def _analyze(args) -> int:
 
 def _estimate(args) -> int:
     from ..study import cost_table
-    from ..study.cost import cores, makespan, measured_rate
+    from ..study.cost import cores, makespan, measured_rates, rate_text
 
     integer("--cores", args.cores)
     study = _open(args)
-    rate, measured = (args.rate, 0) if args.rate else measured_rate(study.root)
+    rate, measured = (args.rate, 0) if args.rate else measured_rates(study.root)
     table = cost_table(study, rate)
-    source = ("given" if args.rate else f"the median of {measured} finished job(s)" if measured
+    source = ("given" if args.rate else f"medians of {measured} finished job(s), per scene kind" if measured
               else "the reference machine's; no finished job here yet")
-    print(f"study {study.name}: {len(table)} jobs at {rate:.3g} atom-steps/s per core ({source}; "
+    kinds = {job.scene.kind for job in study.jobs}
+    print(f"study {study.name}: {len(table)} jobs at {rate_text(rate, kinds)} atom-steps/s per core ({source}; "
           f"runs with profiles x{PROFILE_COST:g})")
     cols = ["label", "grains", "steps", "atom_steps", "core_hours", "remaining_core_hours"]
     if "measured_core_hours" in table:

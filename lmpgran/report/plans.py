@@ -17,8 +17,7 @@ from ..errors import InputError
 from ..scenes import PlaneShear
 from ..simulate.engine import run
 from ..study import cost_table, load_study, run_complete, run_local
-from ..study.cost import makespan
-from ..study.cost import ATOM_STEPS_PER_CORE_SECOND
+from ..study.cost import ATOM_STEPS_PER_CORE_SECOND, makespan, measured_rates, rate_text
 
 #: The paper's I range for the mu(I) fits, with 1 % of slack at each end: a run set at an end
 #: measures I to within its error bar of it (0.10003 for I = 0.1 here), and stays inside.
@@ -79,14 +78,18 @@ def plan_studies(plan: Plan, out: Path) -> list:
 
 
 def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
-    """The predicted cost of the plan's unfinished runs: core-hours at ``plan.rate`` (what is
-    left after each run's newest checkpoint), and the wall time on ``workers`` cores, the
-    longest run first as ``study run`` takes them (:func:`lmpgran.study.cost.makespan`)."""
-    tables = [cost_table(study, plan.rate) for study in studies]
+    """The predicted cost of the plan's unfinished runs: core-hours (what is left after each
+    run's newest checkpoint) at the speeds of the studies' finished runs, per scene kind
+    (:func:`lmpgran.study.cost.measured_rates`; ``plan.rate`` before any has finished), and
+    the wall time on ``workers`` cores, the longest run first as ``study run`` takes them
+    (:func:`lmpgran.study.cost.makespan`)."""
+    rate, measured = measured_rates([study.root for study in studies], plan.rate)
+    tables = [cost_table(study, rate) for study in studies]
     hours = [h for table in tables for h in table["core_hours"]]
     todo = [h for table in tables for h in table["remaining_core_hours"] if h > 0]
     remaining = float(sum(todo))
-    return {"jobs": len(hours), "unfinished": len(todo), "rate": plan.rate,
+    kinds = {job.scene.kind for study in studies for job in study.jobs}
+    return {"jobs": len(hours), "unfinished": len(todo), "rate": rate, "kinds": kinds, "measured_runs": measured,
             "core_hours": float(sum(hours)), "remaining_core_hours": remaining,
             "wall_hours": makespan(todo, workers), "workers": workers}
 
@@ -94,8 +97,9 @@ def plan_estimate(plan: Plan, studies: list, workers: int) -> dict:
 def describe_estimate(cost: dict) -> str:
     return (f"estimate: {cost['unfinished']} of {cost['jobs']} runs to go, {cost['remaining_core_hours']:.2f} "
             f"core-hours ({cost['core_hours']:.2f} for the whole study), about {60 * cost['wall_hours']:.0f} min "
-            f"of wall time on {cost['workers']} core(s), at {cost['rate']:.3g} atom-steps/s per core "
-            "(lmpgran.study.cost; packings, analysis and the speed-against-error study come on top)")
+            f"of wall time on {cost['workers']} core(s), at {rate_text(cost['rate'], cost['kinds'])} atom-steps/s per core ("
+            + (f"medians of {cost['measured_runs']} finished run(s)" if cost["measured_runs"] else "the reference machine's")
+            + "; lmpgran.study.cost; packings, analysis and the speed-against-error study come on top)")
 
 
 def run_studies(plan: Plan, out: Path, *, workers: int, run: bool, progress: bool, studies=None):

@@ -6,6 +6,7 @@ import json
 import math
 import os
 import statistics
+from collections.abc import Mapping
 from pathlib import Path
 
 from ..checks import positive
@@ -51,11 +52,13 @@ def _plain_rate(record: dict) -> float | None:
     return rate if math.isfinite(rate) and rate > 0 else None
 
 
-def measured_rate(root: Path | None, default: float = ATOM_STEPS_PER_CORE_SECOND) -> tuple[float, int]:
-    """``(rate, n)``: the median plain atom-steps/s per core of the ``n`` finished runs found
-    one or two levels under ``root`` (their run.json), else ``(default, 0)``."""
-    rates = []
-    if root is not None and Path(root).is_dir():
+def _finished_rates(roots) -> dict[str, list[float]]:
+    """Plain atom-steps/s per core of the finished runs one or two levels under each of
+    ``roots`` (their run.json), by scene kind."""
+    rates: dict[str, list[float]] = {}
+    for root in [roots] if isinstance(roots, (str, Path)) or roots is None else roots:
+        if root is None or not Path(root).is_dir():
+            continue
         for path in [*Path(root).glob("*/run.json"), *Path(root).glob("*/*/run.json")]:
             try:
                 record = json.loads(path.read_text())
@@ -64,8 +67,51 @@ def measured_rate(root: Path | None, default: float = ATOM_STEPS_PER_CORE_SECOND
             if isinstance(record, dict) and record.get("status") == "complete":
                 rate = _plain_rate(record)
                 if rate is not None:
-                    rates.append(rate)
+                    kind = (record.get("scene") or {}).get("kind", "plane-shear")
+                    rates.setdefault(str(kind), []).append(rate)
+    return rates
+
+
+def _median_rate(found: dict[str, list[float]], default: float, kind: str | None) -> tuple[float, int]:
+    rates = found.get(kind) or [rate for kind_rates in found.values() for rate in kind_rates]
     return (statistics.median(rates), len(rates)) if rates else (default, 0)
+
+
+def measured_rate(roots, default: float = ATOM_STEPS_PER_CORE_SECOND,
+                  kind: str | None = None) -> tuple[float, int]:
+    """``(rate, n)``: the median plain atom-steps/s per core of the ``n`` finished runs found
+    one or two levels under ``roots`` (a directory or several), of scene ``kind`` when given and
+    any such run exists (the decks differ in speed per atom: on the 2-core machine of
+    docs/hpc.md the plane shear ran at 2.4e6 per core on 2 ranks and the wall flows, profiles
+    taken out, at 4.5e6), else of every kind; ``(default, 0)`` without any finished run."""
+    return _median_rate(_finished_rates(roots), default, kind)
+
+
+def measured_rates(roots, default: float = ATOM_STEPS_PER_CORE_SECOND) -> tuple[dict[str, float], int]:
+    """``(rates, n)``: :func:`measured_rate` for every scene kind (a :func:`job_cost` rate), and
+    the number of finished runs they rest on."""
+    from ..scenes import SCENES
+
+    found = _finished_rates(roots)
+    return ({kind: _median_rate(found, default, kind)[0] for kind in SCENES},
+            sum(map(len, found.values())))
+
+
+def rate_for(scene, rate) -> float:
+    """Atom-steps/s per core for ``scene``: ``rate`` itself, or its entry for the scene's kind."""
+    value = rate[scene.kind] if isinstance(rate, Mapping) else rate
+    positive("rate", value)
+    return float(value)
+
+
+def rate_text(rate, kinds=None) -> str:
+    """``rate`` in words: one number, or one per scene kind (those in ``kinds`` when given)."""
+    if not isinstance(rate, Mapping):
+        return f"{rate:.3g}"
+    shown = [kind for kind in rate if kinds is None or kind in set(kinds)]
+    if len({rate[kind] for kind in shown}) == 1:
+        return f"{rate[shown[0]]:.3g}"
+    return ", ".join(f"{rate[kind]:.3g} ({kind})" for kind in shown)
 
 
 def run_cost(scene, *, ranks: int = 1, rate: float = ATOM_STEPS_PER_CORE_SECOND,
@@ -114,11 +160,13 @@ def checkpointed_steps(job: Job) -> int:
     return max(steps)
 
 
-def job_cost(job: Job, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> dict:
+def job_cost(job: Job, rate: float | Mapping[str, float] = ATOM_STEPS_PER_CORE_SECOND) -> dict:
     """Predicted atom-steps and core-hours of one job from its scene size and run length (a run
     to a precision: its cap, ``max_strain`` or ``max_time``, the most it may run), and what is
-    left of it: none once done, the steps after its newest checkpoint while unfinished."""
+    left of it: none once done, the steps after its newest checkpoint while unfinished. ``rate``
+    is atom-steps/s per core, or one per scene kind (:func:`measured_rates`)."""
     scene = job.scene
+    rate = rate_for(scene, rate)
     steps = scene.max_steps  # a run to a precision: the most it may run
     cost = run_cost(scene, rate=rate, steps=steps)
     out = {"label": job.label, "grains": cost["atoms"], "steps": steps,
@@ -148,8 +196,8 @@ def makespan(hours, workers: int) -> float:
     return max(slots)
 
 
-def cost_table(study: Study, rate: float = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
+def cost_table(study: Study, rate: float | Mapping[str, float] = ATOM_STEPS_PER_CORE_SECOND) -> "pd.DataFrame":
+    """:func:`job_cost` of every job of ``study``."""
     import pandas as pd
 
-    positive("rate", rate)  # atom-steps/s per core
     return pd.DataFrame([job_cost(job, rate) for job in study.jobs])

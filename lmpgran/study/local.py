@@ -10,7 +10,7 @@ from ..simulate import processes as lifeline
 from ..checks import integer
 from ..errors import InputError
 from .collect import analyze, collect
-from .cost import job_cost, measured_rate
+from .cost import job_cost, measured_rates
 from .points import Job, Study
 from .running import run_job
 from .state import run_complete
@@ -37,9 +37,10 @@ def selected_jobs(study: Study, only: Sequence[str] | None) -> list[Job]:
             if any(fnmatch.fnmatchcase(name, pattern) for pattern in only for name in (job.label, job.key))]
 
 
-def pending_jobs(jobs: Sequence[Job], rate: float) -> tuple[list[Job], dict[str, float]]:
+def pending_jobs(jobs: Sequence[Job], rate) -> tuple[list[Job], dict[str, float]]:
     """The unfinished ``jobs``, the longest predicted first, and their predicted core-seconds
-    left (after their newest checkpoint) at ``rate`` atom-steps/s per core, by job hash."""
+    left (after their newest checkpoint) at ``rate`` atom-steps/s per core (or one per scene
+    kind), by job hash."""
     todo = [job for job in jobs if not run_complete(job)]
     cost = {job.key: max(job_cost(job, rate)["remaining_core_hours"] * 3600.0, 1e-3) for job in todo}
     return sorted(todo, key=lambda job: cost[job.key], reverse=True), cost
@@ -58,7 +59,7 @@ def run_local(study: Study, *, workers: int | None = None, ranks: int = 1, progr
     ranks = integer("ranks", ranks)
     workers = integer("workers", workers or max(1, (os.cpu_count() or 1) // ranks))
     chosen = selected_jobs(study, only)
-    todo, cost = pending_jobs(chosen, measured_rate(study.root)[0])
+    todo, cost = pending_jobs(chosen, measured_rates(study.root)[0])
     by_key = {job.key: job for job in study.jobs}
     failed = {}
     finished = len(chosen) - len(todo)
